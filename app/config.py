@@ -1,0 +1,205 @@
+"""Eva's configuration: one TOML file, every key defaulted, wrong keys and values named.
+
+Each [section] is a dataclass below; its fields are the keys. `load_config`
+reads a file over the defaults, `dump_toml` prints the effective configuration.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, get_type_hints
+
+
+class ConfigError(ValueError):
+    """A configuration file or value that Eva cannot use; the message names it."""
+
+
+@dataclass
+class CameraConfig:
+    source: str = "0"  # device index, video file or folder of images
+    width: int = 640
+    height: int = 480
+    fov_deg: list[float] = field(default_factory=lambda: [58.0, 45.0])
+
+
+@dataclass
+class HeadConfig:
+    kind: str = "fixed"  # "fixed" (camera without servos) or "sim"; Dynamixel: issue 4
+    pan_min: float = -90.0
+    pan_max: float = 90.0
+    tilt_min: float = -30.0
+    tilt_max: float = 30.0
+    max_speed_dps: float = 300.0
+    max_accel_dps2: float = 1500.0
+
+
+@dataclass
+class SpeakerConfig:
+    kind: str = "auto"  # "auto" (espeak-ng if installed), "espeak" or "transcript"
+    voice: str = "en"
+    rate: int = 160
+
+
+@dataclass
+class DetectorConfig:
+    cascade: str = "default"  # "default", "alt2" or the path of a cascade XML
+    scale_factor: float = 1.1
+    min_neighbors: int = 5
+    min_size: int = 24
+    full_frame_scale: float = 0.5
+
+
+@dataclass
+class FollowConfig:
+    full_scan_every: int = 15
+    scan_after_s: float = 1.0
+    scan_hold_s: float = 3.0
+
+
+@dataclass
+class SimConfig:
+    seed: int = 0
+    scenario: str = "walk"  # "walk" or "poster"
+    fps: float = 30.0
+
+
+@dataclass
+class Config:
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    head: HeadConfig = field(default_factory=HeadConfig)
+    speaker: SpeakerConfig = field(default_factory=SpeakerConfig)
+    detector: DetectorConfig = field(default_factory=DetectorConfig)
+    follow: FollowConfig = field(default_factory=FollowConfig)
+    sim: SimConfig = field(default_factory=SimConfig)
+
+
+CHOICES = {
+    ("head", "kind"): ("fixed", "sim"),
+    ("speaker", "kind"): ("auto", "espeak", "transcript"),
+    ("sim", "scenario"): ("walk", "poster"),
+}
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """The defaults, overridden by the TOML file at `path` if given."""
+    config = Config()
+    if path is None:
+        return config
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path}: does not exist") from None
+    except (OSError, UnicodeDecodeError) as err:
+        raise ConfigError(f"config file {path}: cannot be read ({err})") from None
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"config file {path}: not valid TOML ({err})") from None
+    return apply(config, data, str(path))
+
+
+def apply(config: Config, data: dict[str, Any], origin: str = "config") -> Config:
+    """Set the keys of `data` ({section: {key: value}}) on `config`, checking each."""
+    sections = {f.name: f for f in dataclasses.fields(config)}
+    for section, values in data.items():
+        if section not in sections:
+            raise ConfigError(f"{origin}: unknown section [{section}] (known: {', '.join(sections)})")
+        if not isinstance(values, dict):
+            raise ConfigError(f"{origin}: [{section}] must be a table of keys")
+        target = getattr(config, section)
+        hints = get_type_hints(type(target))
+        for key, value in values.items():
+            if key not in hints:
+                known = ", ".join(hints)
+                raise ConfigError(f"{origin}: unknown key {section}.{key} (known: {known})")
+            setattr(target, key, _checked(f"{section}.{key}", hints[key], value, origin))
+            choices = CHOICES.get((section, key))
+            if choices and value not in choices:
+                raise ConfigError(
+                    f"{origin}: {section}.{key} = {value!r} is not one of {', '.join(choices)}"
+                )
+    _check_ranges(config, origin)
+    return config
+
+
+def _check_ranges(config: Config, origin: str) -> None:
+    """Values of the right type that no device could work with."""
+    problems = []
+    if config.camera.width <= 0 or config.camera.height <= 0:
+        problems.append("camera.width and camera.height must be positive")
+    fov = config.camera.fov_deg
+    if len(fov) != 2 or not all(0 < v < 180 for v in fov):
+        problems.append("camera.fov_deg must be [horizontal, vertical], each between 0 and 180")
+    if config.head.pan_min >= config.head.pan_max or config.head.tilt_min >= config.head.tilt_max:
+        problems.append("head pan_min/tilt_min must be below pan_max/tilt_max")
+    if config.head.max_speed_dps <= 0 or config.head.max_accel_dps2 <= 0:
+        problems.append("head.max_speed_dps and head.max_accel_dps2 must be positive")
+    if config.sim.fps <= 0:
+        problems.append("sim.fps must be positive")
+    if not 1.0 < config.detector.scale_factor < 2.0:
+        problems.append("detector.scale_factor must lie between 1 and 2")
+    if not 0.1 <= config.detector.full_frame_scale <= 1.0:
+        problems.append("detector.full_frame_scale must lie between 0.1 and 1")
+    if problems:
+        raise ConfigError(f"{origin}: " + "; ".join(problems))
+
+
+def set_value(config: Config, dotted: str, value: Any) -> Config:
+    """Override one key, e.g. from a CLI flag: set_value(cfg, "sim.seed", 3)."""
+    section, _, key = dotted.partition(".")
+    return apply(config, {section: {key: value}}, "option")
+
+
+def _checked(name: str, hint: Any, value: Any, origin: str) -> Any:
+    def wrong(expected: str) -> ConfigError:
+        return ConfigError(f"{origin}: {name} must be {expected}, got {value!r}")
+
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise wrong("true or false")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise wrong("a whole number")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise wrong("a number")
+        return float(value)
+    if hint is str:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return str(value)  # camera.source = 0 is meant as "0"
+        if not isinstance(value, str):
+            raise wrong("a string")
+        return value
+    if hint == list[float]:
+        if not isinstance(value, list) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in value
+        ):
+            raise wrong("a list of numbers")
+        return [float(v) for v in value]
+    raise TypeError(f"config field {name} has unsupported type {hint}")
+
+
+def dump_toml(config: Config) -> str:
+    """The configuration as TOML that `load_config` reads back to the same values."""
+    lines: list[str] = []
+    for section in dataclasses.fields(config):
+        lines.append(f"[{section.name}]")
+        for key, value in dataclasses.asdict(getattr(config, section.name)).items():
+            lines.append(f"{key} = {_toml_value(value)}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        escaped = value.replace("\\", "\\\\").replace('"', '\\"')
+        return f'"{escaped}"'
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)

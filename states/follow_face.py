@@ -1,0 +1,134 @@
+"""The follow_face activity: detect, track and centre a face, scanning when none is seen.
+
+Runs as the state's `invoke` activity in its own thread and looks at its
+cancellation token between frames, so any new command preempts it at once.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+
+from hardware.frame_feed import Subscription
+from hardware.protocols import Frame, HeadPose, PanTiltHead
+from perception.face_detector import FaceDetector
+from perception.geometry import Detection
+from perception.tracker import BoxTracker, Track
+from states.head_control import CameraGeometry, HeadController, SearchScan
+
+
+@dataclass(frozen=True)
+class FollowSettings:
+    """Tuning of the follow loop; defaults suit a 30 Hz camera on a servo head."""
+
+    full_scan_every: int = 15  # frames between whole-frame scans while a face is tracked
+    scan_after_s: float = 1.0  # no face for this long starts the search scan
+    search_grow: float = 2.2  # search region around the prediction, in box sizes
+    scan_hold_s: float = 3.0  # look where the face went this long before sweeping
+
+
+@dataclass(frozen=True)
+class FollowStep:
+    """What one frame of following saw and did (for the video overlay and reports)."""
+
+    frame_index: int
+    t: float
+    pose: HeadPose
+    detections: tuple[Detection, ...]
+    track: Track | None
+    goal: HeadPose | None
+    scanning: bool
+
+
+class FollowFace:
+    """Keeps the followed face in the image centre until cancelled."""
+
+    def __init__(
+        self,
+        head: PanTiltHead,
+        geometry: CameraGeometry,
+        detector: FaceDetector,
+        frames: Subscription,
+        settings: FollowSettings = FollowSettings(),
+        on_step: Callable[[FollowStep], None] | None = None,
+        tracker: BoxTracker | None = None,
+    ):
+        self.head = head
+        self.geometry = geometry
+        self.detector = detector
+        self.frames = frames
+        self.settings = settings
+        self.on_step = on_step
+        self.tracker = tracker or BoxTracker()
+        self.controller = HeadController(geometry, head.limits)
+        self.scan = SearchScan(head.limits, hold_s=settings.scan_hold_s)
+        self._scanning = False
+        self._last_seen_t: float | None = None
+        self._last_seen_pose = HeadPose(0.0, 0.0)
+        self._last_direction = 1.0
+        self._prev_pose: HeadPose | None = None
+        self._count = 0
+
+    def run(self, cancelled: threading.Event) -> None:
+        try:
+            while (frame := self.frames.next(cancelled)) is not None:
+                step = self.step(frame)
+                if self.on_step is not None:
+                    self.on_step(step)
+        finally:
+            self.frames.close()
+
+    def step(self, frame: Frame) -> FollowStep:
+        pose = self.head.position()
+        if self._last_seen_t is None:
+            self._last_seen_t, self._last_seen_pose = frame.t, pose
+        self._compensate_turn(pose)
+        detections = self._detect(frame)
+        track = self.tracker.step(frame.t, detections)
+        goal = None
+        if track is not None:
+            self._scanning = False
+            if track.detected:
+                self._remember(frame.t, pose, track)
+            goal = self.controller.goal(track.box.center, pose, track.velocity)
+        elif frame.t - self._last_seen_t >= self.settings.scan_after_s:
+            if not self._scanning:
+                self.scan.start(frame.t, self._last_seen_pose, self._last_direction)
+                self._scanning = True
+            goal = self.scan.goal(frame.t)
+        if goal is not None:
+            self.head.move_to(goal)
+        self._count += 1
+        return FollowStep(
+            frame.index, frame.t, pose, tuple(detections), track, goal, self._scanning
+        )
+
+    def _compensate_turn(self, pose: HeadPose) -> None:
+        """The head's own turn moves the face in the image; shift the prediction to match."""
+        prev, self._prev_pose = self._prev_pose, pose
+        region = self.tracker.search_region(1.0)
+        if prev is None or region is None:
+            return
+        u, v = region.center
+        dx, dy = self.geometry.shift_for_turn(u, v, pose.pan - prev.pan, pose.tilt - prev.tilt)
+        self.tracker.shift(dx, dy)
+
+    def _detect(self, frame: Frame) -> list[Detection]:
+        gray = cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY)
+        region = self.tracker.search_region(self.settings.search_grow)
+        periodic = self._count % self.settings.full_scan_every == 0
+        if region is None or periodic:
+            return self.detector.detect(gray)
+        found = self.detector.detect(gray, [region])
+        return found or self.detector.detect(gray)
+
+    def _remember(self, t: float, pose: HeadPose, track: Track) -> None:
+        """Where the face was last seen, in head angles, so the scan starts there."""
+        u, v = track.box.center
+        left, up = self.geometry.angles_of(u, v)
+        self._last_seen_t = t
+        self._last_seen_pose = HeadPose(pose.pan + left, pose.tilt + up)
+        self._last_direction = 1.0 if track.velocity[0] <= 0 else -1.0

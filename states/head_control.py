@@ -1,0 +1,134 @@
+"""Turning pixel errors into pan/tilt goals, and the search scan when no face is seen.
+
+Pinhole geometry: a point at horizontal pixel u lies atan((cx - u) / fx) to the
+left of the optical axis, with fx = (W / 2) / tan(hfov / 2); pan is positive to
+the left and tilt positive up, so a face left of / above the centre raises pan / tilt.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from hardware.protocols import HeadPose, JointLimits
+
+
+@dataclass(frozen=True)
+class CameraGeometry:
+    """Image size and field of view of the camera on the head."""
+
+    width: int
+    height: int
+    fov_deg: tuple[float, float]
+
+    @property
+    def fx(self) -> float:
+        return (self.width / 2.0) / math.tan(math.radians(self.fov_deg[0]) / 2.0)
+
+    @property
+    def fy(self) -> float:
+        return (self.height / 2.0) / math.tan(math.radians(self.fov_deg[1]) / 2.0)
+
+    def angles_of(self, u: float, v: float) -> tuple[float, float]:
+        """Degrees left of and above the optical axis at which pixel (u, v) lies."""
+        return (
+            math.degrees(math.atan((self.width / 2.0 - u) / self.fx)),
+            math.degrees(math.atan((self.height / 2.0 - v) / self.fy)),
+        )
+
+    def pixel_of(self, left_deg: float, up_deg: float) -> tuple[float, float]:
+        """Pixel at which a direction left_deg left of and up_deg above the axis appears."""
+        return (
+            self.width / 2.0 - self.fx * math.tan(math.radians(left_deg)),
+            self.height / 2.0 - self.fy * math.tan(math.radians(up_deg)),
+        )
+
+    def shift_for_turn(self, u: float, v: float, d_pan: float, d_tilt: float) -> tuple[float, float]:
+        """How far pixel (u, v) moves in the image when the head turns by (d_pan, d_tilt)."""
+        left, up = self.angles_of(u, v)
+        nu, nv = self.pixel_of(left - d_pan, up - d_tilt)
+        return nu - u, nv - v
+
+
+class HeadController:
+    """Points the head at an image position: a goal from the pixel error, with a dead band."""
+
+    def __init__(
+        self,
+        geometry: CameraGeometry,
+        limits: JointLimits,
+        deadband: float = 0.03,
+        lead_s: float = 0.1,
+    ):
+        self.geometry = geometry
+        self.limits = limits
+        self.deadband = deadband
+        self.lead_s = lead_s
+
+    def goal(
+        self, target: tuple[float, float], pose: HeadPose, velocity: tuple[float, float] = (0, 0)
+    ) -> HeadPose | None:
+        """The pose that centres `target` (px, seen at `pose`), or None inside the dead band.
+
+        The target is led by `velocity` (px/s) for `lead_s`, the time the head takes
+        to answer, so a walking person is not chased from behind.
+        """
+        u = target[0] + velocity[0] * self.lead_s
+        v = target[1] + velocity[1] * self.lead_s
+        g = self.geometry
+        if (
+            abs(u - g.width / 2.0) <= self.deadband * g.width
+            and abs(v - g.height / 2.0) <= self.deadband * g.height
+        ):
+            return None
+        left, up = g.angles_of(u, v)
+        return self.limits.clamp(HeadPose(pan=pose.pan + left, tilt=pose.tilt + up))
+
+
+class SearchScan:
+    """Where to look when the face is lost: first where it went, then sweep the pan range.
+
+    A pure function of the time since the scan started, so it is repeatable.
+    """
+
+    def __init__(
+        self,
+        limits: JointLimits,
+        speed_dps: float = 45.0,
+        hold_s: float = 2.0,
+        tilt: float = 5.0,
+        overshoot_deg: float = 20.0,
+    ):
+        self.limits = limits
+        self.speed_dps = speed_dps
+        self.hold_s = hold_s
+        self.tilt = tilt
+        self.overshoot_deg = overshoot_deg
+        self._start_t = 0.0
+        self._first: HeadPose = HeadPose(0.0, tilt)
+        self._direction = 1.0
+
+    def start(self, t: float, last_seen: HeadPose, direction: float) -> None:
+        """Begin at time t; the face was last seen at `last_seen`, moving `direction` (+1 left)."""
+        self._start_t = t
+        self._direction = 1.0 if direction >= 0 else -1.0
+        self._first = self.limits.clamp(
+            HeadPose(last_seen.pan + self._direction * self.overshoot_deg, last_seen.tilt)
+        )
+
+    def goal(self, t: float) -> HeadPose:
+        elapsed = t - self._start_t
+        if elapsed < self.hold_s:
+            return self._first
+        lo, hi = self.limits.pan_min, self.limits.pan_max
+        span = hi - lo
+        if span <= 0:
+            return self.limits.clamp(HeadPose(lo, self.tilt))
+        # Sweep as a triangle wave that starts at the hold pose and first keeps going
+        # the way the face went, bouncing between the pan limits.
+        travel = (elapsed - self.hold_s) * self.speed_dps
+        offset = (self._first.pan - lo) if self._direction > 0 else (hi - self._first.pan)
+        phase = (offset + travel) % (2 * span)
+        along = phase if phase <= span else 2 * span - phase
+        pan = lo + along if self._direction > 0 else hi - along
+        return self.limits.clamp(HeadPose(pan, self.tilt))

@@ -1,0 +1,108 @@
+"""What the state machine works with: the devices, the frame feed, the detector, a clock.
+
+The composition root (app/) fills it in with real or simulated parts; states/
+only ever sees the protocols.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from hardware.frame_feed import FrameFeed
+from hardware.protocols import Camera, Clock, DeviceError, HeadPose, PanTiltHead, Speaker
+from perception.face_detector import FaceDetector
+from states.follow_face import FollowSettings, FollowStep
+from states.head_control import CameraGeometry
+
+
+class WallClock:
+    """Real time, for real devices."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    def sleep(self, seconds: float) -> None:
+        time.sleep(max(seconds, 0.0))
+
+
+@dataclass
+class Robot:
+    """The head's devices and perception, as the state machine needs them."""
+
+    camera: Camera
+    head: PanTiltHead
+    speaker: Speaker
+    frames: FrameFeed
+    detector: FaceDetector = field(default_factory=FaceDetector)
+    follow: FollowSettings = field(default_factory=FollowSettings)
+    clock: Clock = field(default_factory=WallClock)
+    park_pose: HeadPose = HeadPose(0.0, -20.0)
+    on_follow_step: Callable[[FollowStep], None] | None = None
+
+    @property
+    def geometry(self) -> CameraGeometry:
+        return CameraGeometry(self.camera.width, self.camera.height, self.camera.fov_deg)
+
+    def check(self) -> list[str]:
+        """Open every device and see that it answers; one message per device that fails."""
+        problems = []
+        checks = [
+            ("camera", self._check_camera),
+            ("head", self._check_head),
+            ("speaker", self.speaker.open),
+            ("face detector", self.detector.load),
+        ]
+        for name, check in checks:
+            try:
+                check()
+            except DeviceError as err:
+                problems.append(str(err))
+            except (OSError, ValueError, RuntimeError) as err:
+                problems.append(f"{name}: {err}")
+        return problems
+
+    def _check_camera(self) -> None:
+        self.camera.open()
+        frame = self.camera.read()
+        h, w = frame.image.shape[:2]
+        if (w, h) != (self.camera.width, self.camera.height):
+            raise DeviceError(
+                self.camera.name,
+                f"gives {w}x{h} frames, configured for {self.camera.width}x{self.camera.height}",
+                fix="set camera.width and camera.height to the camera's size",
+            )
+
+    def _check_head(self) -> None:
+        self.head.open()
+        self.head.set_torque(True)
+        self.head.position()
+
+    def park_and_release(self, settle_s: float = 2.0) -> list[str]:
+        """Bring the head to rest, turn torque off, close every device; reports, never raises."""
+        problems = []
+        steps = [
+            ("parking the head", lambda: self._park(settle_s)),
+            ("turning torque off", lambda: self.head.set_torque(False)),
+            ("closing the head", self.head.close),
+            ("closing the camera", self.camera.close),
+            ("closing the speaker", self.speaker.close),
+        ]
+        for what, action in steps:
+            try:
+                action()
+            except (DeviceError, OSError, RuntimeError) as err:
+                problems.append(f"{what}: {err}")
+        return problems
+
+    def _park(self, settle_s: float) -> None:
+        self.head.move_to(self.park_pose)
+        waited, step = 0.0, 0.05
+        target = self.head.limits.clamp(self.park_pose)
+        while waited < settle_s:
+            pose = self.head.position()
+            if abs(pose.pan - target.pan) < 1.0 and abs(pose.tilt - target.tilt) < 1.0:
+                return
+            self.clock.sleep(step)
+            waited += step
