@@ -34,10 +34,10 @@ class EvaChart(StateChart):
     start.to(end)
 
     # A command is answered from wherever Eva waits or works; it preempts the activity.
-    command = main.to(response, on="plan") | follow_face.to(response, on="plan")
+    command = main.to(response, before="plan") | follow_face.to(response, before="plan")
 
     # An activity that fails (a device stopped answering) says why and waits again.
-    error_execution = follow_face.to(response, on="plan_failure")
+    error_execution = follow_face.to(response, before="plan_failure")
 
     # After answering: leave, start the activity the command asked for, or wait again.
     response.to(end, cond="leaving")

@@ -17,6 +17,10 @@ from states.follow_face import FollowSettings, FollowStep
 from states.head_control import CameraGeometry
 
 
+# A head whose position has not changed for this long is not going to reach its goal.
+STALL_S = 0.5
+
+
 class WallClock:
     """Real time, for real devices."""
 
@@ -97,12 +101,16 @@ class Robot:
         return problems
 
     def _park(self, settle_s: float) -> None:
+        """Send the park pose and wait until it is reached, the time is up, or the head stalls."""
         self.head.move_to(self.park_pose)
-        waited, step = 0.0, 0.05
         target = self.head.limits.clamp(self.park_pose)
-        while waited < settle_s:
-            pose = self.head.position()
-            if abs(pose.pan - target.pan) < 1.0 and abs(pose.tilt - target.tilt) < 1.0:
+        step, waited, still = 0.05, 0.0, 0.0
+        last = self.head.position()
+        while waited < settle_s and still < STALL_S:
+            if abs(last.pan - target.pan) < 1.0 and abs(last.tilt - target.tilt) < 1.0:
                 return
             self.clock.sleep(step)
             waited += step
+            pose = self.head.position()
+            still = still + step if pose == last else 0.0
+            last = pose

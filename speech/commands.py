@@ -1,0 +1,171 @@
+"""The command language: templates per intent turn recognised text into an Intent."""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Iterable, Mapping, Sequence
+from types import MappingProxyType
+
+from speech.grammar import Slot, Template, split_words
+from speech.utterance import Intent
+
+# Politeness and the robot's name around a command do not change what it means. Optional
+# parts are tried present-first, so a bare "hey eva" still reaches a template that says it.
+_LEAD = Template.parse("[ [hey] eva [please] | please [eva] ]", ())
+_TRAIL = Template.parse("[please]", ())
+
+
+class CommandLanguage:
+    """Intents, each with its templates, over shared slots. Immutable; see `with_slot_values`.
+
+    `parse` matches a whole utterance only (plus a leading "eva", "hey eva" or "please" and a
+    trailing "please"); when two intents could match, the earlier one in `templates` wins.
+    """
+
+    def __init__(
+        self, templates: Mapping[str, Sequence[str]], slots: Mapping[str, Slot] | None = None
+    ) -> None:
+        self._slots = dict(slots or {})
+        self._templates: dict[str, tuple[Template, ...]] = {}
+        for intent, sources in templates.items():
+            # The JSGF output names its rules after intents, beside <command> and <slot_...>.
+            if not intent.isidentifier() or intent == "command" or intent.startswith("slot_"):
+                raise ValueError(
+                    f"intent name {intent!r} must be an identifier, "
+                    "and neither 'command' nor 'slot_...'"
+                )
+            if isinstance(sources, str) or not sources:
+                raise ValueError(f"intent {intent!r} needs a non-empty list of templates")
+            self._templates[intent] = tuple(Template.parse(s, self._slots) for s in sources)
+        self._matchers = {
+            intent: tuple(Template.concat(_LEAD, t, _TRAIL) for t in parsed)
+            for intent, parsed in self._templates.items()
+        }
+
+    @property
+    def intents(self) -> tuple[str, ...]:
+        return tuple(self._templates)
+
+    @property
+    def slots(self) -> Mapping[str, Slot]:
+        return MappingProxyType(self._slots)
+
+    def parse(self, text: str) -> Intent | None:
+        """The intent `text` expresses, or None if it is no command."""
+        words = split_words(text)
+        if not words:
+            return None
+        for intent, matchers in self._matchers.items():
+            for matcher in matchers:
+                bindings = matcher.match(words, self._slots)
+                if bindings is not None:
+                    return Intent(intent, bindings, text=text)
+        return None
+
+    def phrases(self) -> tuple[str, ...]:
+        """Every command phrase, without the optional "eva"/"please" around it."""
+        return tuple(
+            dict.fromkeys(
+                phrase
+                for parsed in self._templates.values()
+                for template in parsed
+                for phrase in template.phrases(self._slots)
+            )
+        )
+
+    def to_jsgf(self, grammar: str = "eva") -> str:
+        """A JSGF grammar: public `<command>` for any intent, and one public rule per intent.
+
+        Templates using an open slot, or a closed slot with no values yet, are left out (see
+        `Template.to_jsgf`), and each omission is noted in a comment.
+        """
+        rules, notes = [], []
+        lead, trail = _LEAD.to_jsgf({}), _TRAIL.to_jsgf({})
+        for intent, parsed in self._templates.items():
+            bodies = []
+            for template in parsed:
+                body = template.to_jsgf(self._slots)
+                if body is None:
+                    notes.append(f"// {intent}: {template.source!r} left out (open or empty slot)")
+                else:
+                    bodies.append(body)
+            if bodies:
+                rules.append((intent, " | ".join(bodies)))
+        if not rules:
+            raise ValueError("no command of this language can be written in JSGF")
+        lines = [
+            "#JSGF V1.0;",
+            f"grammar {grammar};",
+            *notes,
+            "public <command> = " + " | ".join(f"<{intent}>" for intent, _ in rules) + ";",
+            *(f"public <{intent}> = {lead} ( {body} ) {trail};" for intent, body in rules),
+            *filter(None, (slot.to_jsgf(name) for name, slot in self._slots.items())),
+        ]
+        return "\n".join(lines) + "\n"
+
+    def with_slot_values(
+        self, slot_name: str, values: Iterable[str] | Mapping[str, str]
+    ) -> CommandLanguage:
+        """A copy whose closed slot `slot_name` accepts exactly `values` (e.g. enrolled names)."""
+        slot = self._slots.get(slot_name)
+        if slot is None:
+            raise ValueError(f"no slot <{slot_name}> (slots: {', '.join(self._slots) or 'none'})")
+        if slot.is_open:
+            raise ValueError(f"slot <{slot_name}> is open; it has no list of values to replace")
+        # Templates name slots rather than hold them, so the copy shares the parsed trees.
+        language = copy.copy(self)
+        language._slots = {**self._slots, slot_name: Slot.closed(values)}
+        return language
+
+
+DIRECTIONS = Slot.closed(
+    {
+        "left": "left",
+        "right": "right",
+        "up": "up",
+        "down": "down",
+        "ahead": "ahead",
+        "straight": "ahead",
+        "straight ahead": "ahead",
+        "forward": "ahead",
+    }
+)
+
+ENGLISH_TEMPLATES: Mapping[str, Sequence[str]] = MappingProxyType(
+    {
+        "hello": (
+            "(hello | hi | hey) [there] [eva]",
+            "good (morning | afternoon | evening) [eva]",
+        ),
+        "how_are_you": (
+            "how are you [doing] [today]",
+            "(how's | how is) it going",
+        ),
+        "follow": (
+            "follow [me | <name>]",
+            "start following [me | <name>]",
+            "track (me | <name>)",
+        ),
+        "stop": (
+            "stop [it | that | now]",
+            "stop (following | tracking) [me | <name>]",
+            "halt",
+            "(that's | that is) enough",
+        ),
+        "look": ("look <direction>",),
+        "sleep": ("[go to] sleep [now]",),
+        "goodbye": (
+            "(goodbye | good bye | bye [bye]) [eva]",
+            "see you [later | soon]",
+            "good night [eva]",
+        ),
+    }
+)
+
+
+def english(names: Iterable[str] = ()) -> CommandLanguage:
+    """The default English commands, with `names` (enrolled people) allowed as <name>."""
+    return CommandLanguage(ENGLISH_TEMPLATES, {"name": Slot.closed(names), "direction": DIRECTIONS})
+
+
+ENGLISH = english()

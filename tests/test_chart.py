@@ -1,0 +1,142 @@
+"""Every transition of Eva's state chart, on real adapters: an image-folder camera,
+the simulated servo head and the transcript speaker."""
+
+import threading
+import time
+
+import cv2
+import numpy as np
+import pytest
+
+from hardware.fixed_head import FixedHead
+from hardware.frame_feed import FrameFeed
+from hardware.opencv_camera import OpenCVCamera
+from hardware.sim.head import SimulatedHead
+from hardware.speaker import TranscriptSpeaker
+from speech.commands import ENGLISH
+from states.chart import EvaChart
+from states.replies import NOT_UNDERSTOOD
+from states.robot import Robot
+
+
+@pytest.fixture
+def image_folder(tmp_path):
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        cv2.imwrite(str(folder / f"{i:03d}.png"), rng.integers(0, 255, (480, 640, 3), np.uint8))
+    return folder
+
+
+def make_robot(source, head=None):
+    return Robot(
+        camera=OpenCVCamera(str(source)),
+        head=head or SimulatedHead(),
+        speaker=TranscriptSpeaker(stream=open("/dev/null", "w")),
+        frames=FrameFeed(lockstep=False),
+    )
+
+
+def say(chart, text):
+    chart.send("command", intent=ENGLISH.parse(text), text=text)
+
+
+def wait_until(predicate, timeout=3.0):
+    deadline = time.monotonic() + timeout
+    while not predicate() and time.monotonic() < deadline:
+        time.sleep(0.005)
+    return predicate()
+
+
+def test_start_checks_devices_then_waits_in_main(image_folder):
+    chart = EvaChart(make_robot(image_folder))
+    assert chart.visited == ["start", "main"]
+    assert chart.problems == []
+
+
+def test_start_names_the_failing_device_and_ends(tmp_path):
+    chart = EvaChart(make_robot(tmp_path / "no-such-camera"))
+    assert chart.visited == ["start", "end"]
+    assert chart.is_terminated
+    assert len(chart.problems) == 1 and "camera" in chart.problems[0]
+
+
+def test_hello_is_answered_and_returns_to_main(image_folder):
+    chart = EvaChart(make_robot(image_folder))
+    say(chart, "hello eva")
+    assert chart.visited[-2:] == ["response", "main"]
+    assert chart.robot.speaker.transcript == ["Hello, I am Eva."]
+
+
+def test_words_that_are_no_command_get_sorry(image_folder):
+    chart = EvaChart(make_robot(image_folder))
+    say(chart, "banana split")
+    assert chart.robot.speaker.transcript == [NOT_UNDERSTOOD]
+    assert chart.state_id == "main"
+
+
+def test_follow_starts_activity_and_stop_preempts_it(image_folder):
+    chart = EvaChart(make_robot(image_folder))
+    say(chart, "follow me")
+    assert chart.visited[-2:] == ["response", "follow_face"]
+    assert chart.robot.speaker.transcript[-1] == "OK, I will follow you."
+    activity_threads = [t for t in threading.enumerate() if "_run_sync_handler" in t.name]
+    assert activity_threads
+    say(chart, "stop")
+    assert chart.visited[-2:] == ["response", "main"]
+    assert chart.activity_returned_at is not None  # the activity had returned when send did
+    assert chart.robot.speaker.transcript[-1] == "OK, I stopped."
+    assert all(not t.is_alive() for t in activity_threads)
+
+
+def test_stop_when_idle_says_so(image_folder):
+    chart = EvaChart(make_robot(image_folder))
+    say(chart, "stop")
+    assert chart.robot.speaker.transcript == ["I am not doing anything."]
+
+
+def test_any_command_preempts_following(image_folder):
+    chart = EvaChart(make_robot(image_folder))
+    say(chart, "follow me")
+    say(chart, "how are you")
+    assert chart.visited[-3:] == ["follow_face", "response", "main"]
+    assert chart.robot.speaker.transcript[-1] == "I am fine, thank you."
+    say(chart, "follow me")
+    say(chart, "follow me")  # a second follow restarts the activity
+    assert chart.visited[-2:] == ["response", "follow_face"]
+
+
+def test_look_left_moves_the_head(image_folder):
+    head = FixedHead()
+    chart = EvaChart(make_robot(image_folder, head))
+    say(chart, "look left")
+    assert head.last_goal.pan > 0 and head.last_goal.tilt == 0
+    say(chart, "look down")
+    assert head.last_goal.tilt < 0
+
+
+def test_goodbye_parks_turns_torque_off_and_ends(image_folder):
+    head = SimulatedHead()
+    chart = EvaChart(make_robot(image_folder, head))
+    say(chart, "follow me")
+    say(chart, "goodbye")
+    assert chart.visited[-2:] == ["response", "end"]
+    assert chart.is_terminated
+    assert chart.robot.speaker.transcript[-1] == "Goodbye!"
+    with pytest.raises(Exception, match="before open"):
+        head.position()  # released
+
+
+def test_unplugged_head_while_following_is_reported_and_eva_keeps_running(image_folder):
+    head = SimulatedHead()
+    robot = make_robot(image_folder, head)
+    chart = EvaChart(robot)
+    say(chart, "follow me")
+    head.close()  # the servo cable comes out
+    robot.frames.publish(robot.camera.read())
+    assert wait_until(lambda: chart.state_id == "main")
+    assert any("simulated head" in p for p in chart.problems)
+    assert "problem with my simulated head" in robot.speaker.transcript[-1]
+    say(chart, "hello")  # still answering
+    assert robot.speaker.transcript[-1] == "Hello, I am Eva."
