@@ -57,6 +57,9 @@ class FollowConfig:
     full_scan_every: int = 15
     scan_after_s: float = 1.0
     scan_hold_s: float = 3.0
+    q_position: float = 4.0  # Kalman process noise, px^2 (thesis: 0.01)
+    q_velocity: float = 2500.0  # (px/s)^2 (thesis: 0.01)
+    r: float = 42.25  # detection noise, px^2 (thesis: 6.5 px squared)
 
 
 @dataclass
@@ -105,7 +108,9 @@ def apply(config: Config, data: dict[str, Any], origin: str = "config") -> Confi
     sections = {f.name: f for f in dataclasses.fields(config)}
     for section, values in data.items():
         if section not in sections:
-            raise ConfigError(f"{origin}: unknown section [{section}] (known: {', '.join(sections)})")
+            raise ConfigError(
+                f"{origin}: unknown section [{section}] (known: {', '.join(sections)})"
+            )
         if not isinstance(values, dict):
             raise ConfigError(f"{origin}: [{section}] must be a table of keys")
         target = getattr(config, section)

@@ -14,8 +14,8 @@ class FixedHead:
 
     name = "fixed head"
 
-    def __init__(self, limits: JointLimits = JointLimits()):
-        self.limits = limits
+    def __init__(self, limits: JointLimits | None = None):
+        self.limits = limits or JointLimits()
         self.last_goal: HeadPose | None = None
         self._open = False
 

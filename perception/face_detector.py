@@ -90,9 +90,7 @@ class FaceDetector:
         side = min(x2 - x1, y2 - y1)
         min_side = max(self.min_size, side // 4)
         found = self._run(gray[y1:y2, x1:x2], min_side, side)
-        return [
-            Detection(Box(a + x1, b + y1, c + x1, d + y1), n) for (a, b, c, d), n in found
-        ]
+        return [Detection(Box(a + x1, b + y1, c + x1, d + y1), n) for (a, b, c, d), n in found]
 
     def _run(self, image: np.ndarray, min_side: int, max_side: int | None):
         kwargs = {}

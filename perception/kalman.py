@@ -21,15 +21,18 @@ class BoxKalman:
 
     def __init__(
         self,
-        q: float = THESIS_Q,
+        q: float | tuple[float, float] = THESIS_Q,
         r: float = THESIS_R,
         initial_velocity_var: float = 100.0**2,
     ):
+        """`q` is the process noise per step: one value for all of x (the thesis's Q = q I),
+        or (position, velocity) variances, in px^2 and (px/s)^2."""
         self.q = q
         self.r = r
         self.initial_velocity_var = initial_velocity_var
         self.C = np.hstack([np.eye(4), np.zeros((4, 4))])  # y = C x
-        self.Q = q * np.eye(8)
+        q_pos, q_vel = (q, q) if np.isscalar(q) else q
+        self.Q = np.diag([q_pos] * 4 + [q_vel] * 4)
         self.R = r * np.eye(4)
         self.x: np.ndarray | None = None
         self.P: np.ndarray | None = None

@@ -30,7 +30,7 @@ class BoxTracker:
 
     def __init__(
         self,
-        q: float = THESIS_Q,
+        q: float | tuple[float, float] = THESIS_Q,
         r: float = THESIS_R,
         max_missing_s: float = 0.7,
         gate: float = 1.0,

@@ -28,6 +28,12 @@ class FollowSettings:
     scan_after_s: float = 1.0  # no face for this long starts the search scan
     search_grow: float = 2.2  # search region around the prediction, in box sizes
     scan_hold_s: float = 3.0  # look where the face went this long before sweeping
+    # Kalman process noise per frame. The thesis's Q = 0.01 I (q_position = q_velocity =
+    # 0.01) trusts constant velocity so much that a person who turns round is lost;
+    # these let the velocity change by ~50 px/s per frame, as a walking person's does.
+    q_position: float = 4.0  # px^2
+    q_velocity: float = 2500.0  # (px/s)^2
+    r: float = 42.25  # px^2, the thesis's 6.5 px detection noise
 
 
 @dataclass(frozen=True)
@@ -52,7 +58,7 @@ class FollowFace:
         geometry: CameraGeometry,
         detector: FaceDetector,
         frames: Subscription,
-        settings: FollowSettings = FollowSettings(),
+        settings: FollowSettings | None = None,
         on_step: Callable[[FollowStep], None] | None = None,
         tracker: BoxTracker | None = None,
     ):
@@ -60,9 +66,11 @@ class FollowFace:
         self.geometry = geometry
         self.detector = detector
         self.frames = frames
-        self.settings = settings
+        self.settings = settings = settings or FollowSettings()
         self.on_step = on_step
-        self.tracker = tracker or BoxTracker()
+        self.tracker = tracker or BoxTracker(
+            q=(settings.q_position, settings.q_velocity), r=settings.r
+        )
         self.controller = HeadController(geometry, head.limits)
         self.scan = SearchScan(head.limits, hold_s=settings.scan_hold_s)
         self._scanning = False

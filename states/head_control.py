@@ -43,7 +43,9 @@ class CameraGeometry:
             self.height / 2.0 - self.fy * math.tan(math.radians(up_deg)),
         )
 
-    def shift_for_turn(self, u: float, v: float, d_pan: float, d_tilt: float) -> tuple[float, float]:
+    def shift_for_turn(
+        self, u: float, v: float, d_pan: float, d_tilt: float
+    ) -> tuple[float, float]:
         """How far pixel (u, v) moves in the image when the head turns by (d_pan, d_tilt)."""
         left, up = self.angles_of(u, v)
         nu, nv = self.pixel_of(left - d_pan, up - d_tilt)

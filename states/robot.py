@@ -16,7 +16,6 @@ from perception.face_detector import FaceDetector
 from states.follow_face import FollowSettings, FollowStep
 from states.head_control import CameraGeometry
 
-
 # A head whose position has not changed for this long is not going to reach its goal.
 STALL_S = 0.5
 

@@ -12,7 +12,7 @@ def test_defaults_need_no_file():
 
 def test_file_overrides_and_show_round_trips(tmp_path):
     path = tmp_path / "eva.toml"
-    path.write_text('[camera]\nsource = 2\nfov_deg = [60, 40]\n[sim]\nseed = 7\n')
+    path.write_text("[camera]\nsource = 2\nfov_deg = [60, 40]\n[sim]\nseed = 7\n")
     config = load_config(path)
     assert config.camera.source == "2"
     assert config.camera.fov_deg == [60.0, 40.0]

@@ -1,0 +1,93 @@
+"""Chooses and builds the devices a configuration asks for: real ones or the simulated world."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from app.config import Config
+from hardware.fixed_head import FixedHead
+from hardware.frame_feed import FrameFeed
+from hardware.opencv_camera import OpenCVCamera
+from hardware.protocols import JointLimits
+from hardware.sim import SimulatedCamera, SimulatedHead, World, poster_scenario, walk_scenario
+from hardware.speaker import make_speaker
+from perception.face_detector import FaceDetector
+from states.follow_face import FollowSettings
+from states.robot import Robot
+
+SCENARIOS = {"walk": walk_scenario, "poster": poster_scenario}
+
+
+class SimClock:
+    """Session time of the simulated world; sleeping steps the world instead of waiting."""
+
+    def __init__(self, world: World, dt: float):
+        self.world = world
+        self.dt = dt
+
+    def now(self) -> float:
+        return self.world.t
+
+    def sleep(self, seconds: float) -> None:
+        for _ in range(max(int(round(seconds / self.dt)), 1)):
+            self.world.step(self.dt)
+
+
+@dataclass
+class Build:
+    """A robot ready for a session, and the world it lives in when simulated."""
+
+    robot: Robot
+    world: World | None
+
+
+def limits_of(config: Config) -> JointLimits:
+    h = config.head
+    return JointLimits(h.pan_min, h.pan_max, h.tilt_min, h.tilt_max)
+
+
+def build(config: Config, simulated: bool) -> Build:
+    """The robot for `config`; `simulated` puts camera and head in the simulated world."""
+    voice = {"voice": config.speaker.voice, "rate": config.speaker.rate}
+    speaker = make_speaker(
+        config.speaker.kind, **(voice if config.speaker.kind != "transcript" else {})
+    )
+    detector = FaceDetector(
+        cascade=config.detector.cascade,
+        scale_factor=config.detector.scale_factor,
+        min_neighbors=config.detector.min_neighbors,
+        min_size=config.detector.min_size,
+        full_frame_scale=config.detector.full_frame_scale,
+    )
+    follow = FollowSettings(
+        full_scan_every=config.follow.full_scan_every,
+        scan_after_s=config.follow.scan_after_s,
+        scan_hold_s=config.follow.scan_hold_s,
+        q_position=config.follow.q_position,
+        q_velocity=config.follow.q_velocity,
+        r=config.follow.r,
+    )
+    fov = (config.camera.fov_deg[0], config.camera.fov_deg[1])
+    if simulated or config.head.kind == "sim":
+        head = SimulatedHead(
+            limits=limits_of(config),
+            max_speed_dps=config.head.max_speed_dps,
+            max_accel_dps2=config.head.max_accel_dps2,
+        )
+        world = SCENARIOS[config.sim.scenario](seed=config.sim.seed)
+        world.head = head
+        camera = SimulatedCamera(
+            world,
+            width=config.camera.width,
+            height=config.camera.height,
+            fov_deg=fov,
+            seed=config.sim.seed,
+        )
+        clock = SimClock(world, 1.0 / config.sim.fps)
+        robot = Robot(camera, head, speaker, FrameFeed(lockstep=True), detector, follow, clock)
+        return Build(robot, world)
+    camera = OpenCVCamera(
+        config.camera.source, width=config.camera.width, height=config.camera.height, fov_deg=fov
+    )
+    head = FixedHead(limits_of(config))
+    return Build(Robot(camera, head, speaker, FrameFeed(lockstep=False), detector, follow), None)

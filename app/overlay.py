@@ -1,0 +1,67 @@
+"""Draws what Eva saw and decided onto a frame: detections green, Kalman estimate red (as
+in the thesis's figures), the state and the last command."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from perception.geometry import Box
+from states.follow_face import FollowStep
+
+GREEN = (0, 200, 0)
+RED = (0, 0, 255)
+WHITE = (255, 255, 255)
+
+
+def annotate(
+    image: np.ndarray, state: str, last_command: str, t: float, step: FollowStep | None
+) -> np.ndarray:
+    """A copy of `image` with the overlay; `step` is the follow result for this frame."""
+    out = image.copy()
+    if step is not None:
+        for det in step.detections:
+            _box(out, det.box, GREEN, 2)
+        if step.track is not None:
+            _box(out, step.track.box, RED, 2)
+            cx, cy = (int(round(c)) for c in step.track.box.center)
+            cv2.drawMarker(out, (cx, cy), RED, cv2.MARKER_CROSS, 12, 2)
+        if step.scanning:
+            _text(out, "searching", (10, out.shape[0] - 12))
+    h, w = out.shape[:2]
+    cv2.drawMarker(out, (w // 2, h // 2), WHITE, cv2.MARKER_TILTED_CROSS, 10, 1)
+    _text(out, f"t={t:6.2f}s  state: {state}", (10, 22))
+    if last_command:
+        _text(out, f'heard: "{last_command}"', (10, 46))
+    return out
+
+
+def _box(image: np.ndarray, box: Box, colour: tuple[int, int, int], thickness: int) -> None:
+    p1 = (int(round(box.x1)), int(round(box.y1)))
+    p2 = (int(round(box.x2)), int(round(box.y2)))
+    cv2.rectangle(image, p1, p2, colour, thickness)
+
+
+def _text(image: np.ndarray, text: str, origin: tuple[int, int]) -> None:
+    # A dark outline keeps the text readable on any background.
+    cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 3, cv2.LINE_AA)
+    cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.6, WHITE, 1, cv2.LINE_AA)
+
+
+class VideoSink:
+    """Writes annotated frames to an .mp4 (or .avi) file; the format is chosen by suffix."""
+
+    def __init__(self, path: str, fps: float, size: tuple[int, int]):
+        fourcc = cv2.VideoWriter_fourcc(*("MJPG" if path.lower().endswith(".avi") else "mp4v"))
+        self.path = path
+        self._writer = cv2.VideoWriter(path, fourcc, fps, size)
+        if not self._writer.isOpened():
+            raise OSError(f"cannot write video {path} (try a .mp4 or .avi name)")
+        self.frames = 0
+
+    def write(self, image: np.ndarray) -> None:
+        self._writer.write(image)
+        self.frames += 1
+
+    def close(self) -> None:
+        self._writer.release()

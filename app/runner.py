@@ -1,0 +1,96 @@
+"""Runs a session from the command line's options and writes its report and video."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from app.config import Config
+from app.devices import build
+from app.overlay import VideoSink
+from app.schedule import CommandSchedule, TypedCommands
+from app.session import LiveSession, Session, SimulatedSession
+from speech.command_file import iter_commands, open_commands
+from speech.commands import english
+
+# Exit codes: 0 the session ended normally, 2 bad input or a device failed at start.
+EXIT_OK, EXIT_FAILED = 0, 2
+
+
+@dataclass
+class RunOptions:
+    video: str | None = None
+    report: str | None = None
+    simulated: bool = False
+    commands: str = "-"
+    max_s: float | None = None
+
+
+def schedule_for(commands: str):
+    """Commands from a file, a pipe, or typed live on a terminal."""
+    if commands == "-" and sys.stdin.isatty():
+        print("Type commands (e.g. 'follow me', 'stop', 'goodbye'); Ctrl-D ends.", file=sys.stderr)
+        return TypedCommands(iter_commands(sys.stdin, "<stdin>"))
+    read = open_commands(commands)
+    for problem in read.problems:
+        print(f"eva: skipped {problem}", file=sys.stderr)
+    return CommandSchedule(read.commands)
+
+
+def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int, dict]:
+    """Build the devices, run until the chart ends, write the report; (exit code, report)."""
+    if schedule is None:
+        schedule = schedule_for(options.commands)
+    built = build(config, options.simulated)
+    robot = built.robot
+    video = None
+    if options.video:
+        video = VideoSink(options.video, config.sim.fps, (robot.camera.width, robot.camera.height))
+    session: Session
+    if built.world is not None:
+        session = SimulatedSession(
+            robot,
+            built.world,
+            english(),
+            schedule,
+            fps=config.sim.fps,
+            video=video,
+            max_s=options.max_s,
+        )
+    else:
+        session = LiveSession(robot, english(), schedule, video=video, max_s=options.max_s)
+    started = time.perf_counter()
+    try:
+        chart = session.run()
+    finally:
+        if video is not None:
+            video.close()
+    report = make_report(session, chart, time.perf_counter() - started)
+    if options.report:
+        Path(options.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    for problem in chart.problems:
+        print(f"eva: {problem}", file=sys.stderr)
+    if report["exit"] != "end":
+        print("eva: could not start; see the messages above", file=sys.stderr)
+        return EXIT_FAILED, report
+    return EXIT_OK, report
+
+
+def make_report(session: Session, chart, wall_s: float) -> dict:
+    started = "main" in chart.visited
+    report = {
+        "states": chart.visited,
+        "commands": session.log.commands,
+        "preempt_ms": round(max(session.log.preempt_ms), 2) if session.log.preempt_ms else None,
+        "exit": "end" if started and chart.is_terminated else "start_failed",
+        "problems": chart.problems,
+        "transcript": list(getattr(session.robot.speaker, "transcript", [])),
+        "wall_s": round(wall_s, 2),
+    }
+    if isinstance(session, SimulatedSession):
+        report["follow"] = session.meter.summary()
+        report["sim_s"] = round(session.world.t, 3)
+    return report

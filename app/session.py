@@ -1,0 +1,181 @@
+"""One run of Eva: the devices, the state chart, the command schedule and the capture loop.
+
+Two loops share everything else:
+- simulated: the loop steps the world frame by frame and waits for the activity
+  to finish each frame (lockstep), so a seed gives the same session every time;
+- live: a capture thread publishes the newest frame and the loop delivers
+  commands on the wall clock.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+
+from app.overlay import VideoSink, annotate
+from app.report import FollowMeter
+from hardware.frame_feed import FrameFeed
+from hardware.protocols import DeviceError
+from speech.command_file import TimedCommand
+from speech.commands import CommandLanguage
+from states.chart import EvaChart
+from states.follow_face import FollowStep
+from states.robot import Robot
+
+log = logging.getLogger(__name__)
+
+# After the last command, give the running activity this long before saying goodbye.
+LINGER_S = 2.0
+
+
+@dataclass
+class SessionLog:
+    """What happened, for the report: commands with their intents, preemption times."""
+
+    commands: list[dict] = field(default_factory=list)
+    preempt_ms: list[float] = field(default_factory=list)
+    last_command: str = ""
+
+
+class Session:
+    """Wires a Robot to an EvaChart and feeds it commands until the chart ends."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        language: CommandLanguage,
+        schedule,
+        video: VideoSink | None = None,
+        max_s: float | None = None,
+    ):
+        self.robot = robot
+        self.language = language
+        self.schedule = schedule
+        self.video = video
+        self.max_s = max_s
+        self.log = SessionLog()
+        self.chart: EvaChart | None = None
+        self._step: FollowStep | None = None
+        robot.on_follow_step = self._on_follow_step
+
+    def _on_follow_step(self, step: FollowStep) -> None:
+        self._step = step
+
+    def deliver(self, t: float, command: TimedCommand) -> None:
+        """Hand one command to the chart and note how fast a running activity let go."""
+        chart = self.chart
+        intent = self.language.parse(command.text)
+        self.log.commands.append(
+            {"t": round(t, 3), "text": command.text, "intent": intent.name if intent else None}
+        )
+        self.log.last_command = command.text
+        was_following = chart.follow_face.is_active
+        sent = time.perf_counter()
+        chart.send("command", intent=intent, text=command.text)
+        if was_following and chart.activity_returned_at is not None:
+            self.log.preempt_ms.append((chart.activity_returned_at - sent) * 1000.0)
+
+    def _deliver_due(self, now: float) -> None:
+        for t, command in self.schedule.due(now):
+            if self.chart.is_terminated:
+                return
+            self.deliver(t, command)
+        lingered = now - self.schedule.last_t >= LINGER_S
+        too_long = self.max_s is not None and now >= self.max_s
+        if (self.schedule.exhausted and lingered) or too_long:
+            if not self.chart.is_terminated:
+                self.deliver(now, TimedCommand(now, "goodbye", 0))
+
+    def _record(self, frame, state: str) -> FollowStep | None:
+        step = self._step if state == "follow_face" else None
+        self._step = None
+        if self.video is not None:
+            self.video.write(annotate(frame.image, state, self.log.last_command, frame.t, step))
+        return step
+
+
+class SimulatedSession(Session):
+    """Lockstep run in the simulated world; measures following against the truth."""
+
+    def __init__(self, robot: Robot, world, language, schedule, fps: float = 30.0, **kwargs):
+        super().__init__(robot, language, schedule, **kwargs)
+        self.world = world
+        self.dt = 1.0 / fps
+        self.meter = FollowMeter(robot.camera.width, robot.camera.height)
+
+    def run(self) -> EvaChart:
+        self.chart = chart = EvaChart(self.robot)
+        camera, world = self.robot.camera, self.world
+        following = False
+        while not chart.is_terminated:
+            self._deliver_due(world.t)
+            if chart.is_terminated:
+                break
+            world.step(self.dt)
+            frame = camera.read()
+            self.robot.frames.publish(frame)
+            state = chart.state_id
+            self._record(frame, state)
+            if state == "follow_face":
+                following = True
+                self._measure(frame.t)
+            elif following:
+                following = False
+                self.meter.pause()
+        return chart
+
+    def _measure(self, t: float) -> None:
+        camera = self.robot.camera
+        truths = [
+            truth
+            for truth in self.world.truth(
+                self.world.head.pose_exact(), camera.width, camera.height, camera.fov_deg
+            )
+            if not truth.is_poster
+        ]
+        if not truths:
+            self.meter.add(t, None, False, False)
+            return
+        truth = truths[0]
+        self.meter.add(t, truth.center, truth.in_view, truth.in_reach)
+
+
+class LiveSession(Session):
+    """Real devices: a capture thread keeps the newest frame; commands on the wall clock."""
+
+    def run(self) -> EvaChart:
+        t0 = time.monotonic()
+        self.chart = chart = EvaChart(self.robot)
+        stop = threading.Event()
+        capture = threading.Thread(target=self._capture, args=(stop,), daemon=True)
+        if not chart.is_terminated:
+            capture.start()
+        try:
+            while not chart.is_terminated:
+                self._deliver_due(time.monotonic() - t0)
+                time.sleep(0.01)
+        except KeyboardInterrupt:
+            if not chart.is_terminated:
+                self.deliver(time.monotonic() - t0, TimedCommand(None, "goodbye", 0))
+        finally:
+            stop.set()
+            if capture.is_alive():
+                capture.join(timeout=2.0)
+        return chart
+
+    def _capture(self, stop: threading.Event) -> None:
+        camera = self.robot.camera
+        while not stop.is_set():
+            try:
+                frame = camera.read()
+            except DeviceError as err:
+                log.warning("%s", err)
+                return
+            self.robot.frames.publish(frame)
+            self._record(frame, self.chart.state_id)
+
+
+def new_feed(simulated: bool) -> FrameFeed:
+    return FrameFeed(lockstep=simulated)

@@ -1,0 +1,219 @@
+"""The simulated world: time, the head, the room and the people in it, and where faces appear.
+
+People move along paths that are pure functions of time, so the world's only
+state that integrates is the head. `World.truth` is the ground truth a
+perception test compares against; the camera renders from the same geometry.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hardware.protocols import HeadPose
+from hardware.sim.head import SimulatedHead
+from hardware.sim.panorama import Panorama, make_panorama
+
+FACE_WIDTH_M = 0.16
+FACE_HEIGHT_M = 0.21
+# Where the physical face box lies inside every face image (left, top, right,
+# bottom as fractions of its width and height); the rest is hair and margin.
+FACE_BOX_IN_IMAGE = (0.19, 0.22, 0.81, 0.93)
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """Where a face is at time t: direction seen from the head (degrees) and distance (metres)."""
+
+    t: float
+    azimuth: float
+    elevation: float
+    distance_m: float
+
+
+@dataclass
+class Person:
+    """A face on a body, moving along a path of waypoints (linear between them, held outside)."""
+
+    name: str
+    face_bgr: np.ndarray  # framed as FACE_BOX_IN_IMAGE says
+    path: Sequence[Waypoint]
+    clothing_bgr: tuple[int, int, int] = (60, 70, 150)
+    is_poster: bool = False  # a flat picture on the wall: no body, a paper frame
+    # Opacity of the head in face_bgr (HxW float 0..1); None: an oval for a
+    # person, the whole rectangle for a poster.
+    face_alpha: np.ndarray | None = None
+    _times: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        if not self.path:
+            raise ValueError(f"{self.name}: a path needs at least one waypoint")
+        self._times = np.asarray([w.t for w in self.path], float)
+        if np.any(np.diff(self._times) < 0):
+            raise ValueError(f"{self.name}: waypoint times must not decrease")
+        if self.face_bgr.ndim != 3 or self.face_bgr.shape[2] != 3 or self.face_bgr.dtype != np.uint8:
+            raise ValueError(f"{self.name}: face_bgr must be an HxWx3 uint8 BGR image")
+        if self.face_alpha is not None and self.face_alpha.shape != self.face_bgr.shape[:2]:
+            raise ValueError(f"{self.name}: face_alpha must be HxW like face_bgr")
+
+    def at(self, t: float) -> Waypoint:
+        """The interpolated waypoint at time t."""
+
+        def interp(values: list[float]) -> float:
+            return float(np.interp(t, self._times, values))
+
+        return Waypoint(
+            t,
+            interp([w.azimuth for w in self.path]),
+            interp([w.elevation for w in self.path]),
+            interp([w.distance_m for w in self.path]),
+        )
+
+
+def poster(
+    face_bgr: np.ndarray, azimuth: float, elevation: float, distance_m: float, name: str = "poster"
+) -> Person:
+    """A printed face fixed on the wall: it never moves, but a face detector sees it."""
+    place = Waypoint(0.0, azimuth, elevation, distance_m)
+    return Person(name, face_bgr, [place], clothing_bgr=(235, 240, 240), is_poster=True)
+
+
+@dataclass(frozen=True)
+class FaceTruth:
+    """Where a face is in the image from a given head pose, in pixels (origin top-left).
+
+    A face behind the camera plane (90 degrees or more off the optical axis)
+    has infinite coordinates on the side it lies on.
+    """
+
+    name: str
+    center: tuple[float, float]
+    box: tuple[float, float, float, float]  # x1, y1, x2, y2
+    in_view: bool  # the face centre is inside the image
+    in_reach: bool  # the face direction lies within the head's joint limits
+    is_poster: bool = False
+    distance_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class Pinhole:
+    """The camera model shared by the renderer and the ground truth."""
+
+    width: int
+    height: int
+    fov_deg: tuple[float, float]
+
+    @property
+    def fx(self) -> float:
+        return (self.width / 2) / math.tan(math.radians(self.fov_deg[0] / 2))
+
+    @property
+    def fy(self) -> float:
+        return (self.height / 2) / math.tan(math.radians(self.fov_deg[1] / 2))
+
+    @property
+    def cx(self) -> float:
+        return self.width / 2
+
+    @property
+    def cy(self) -> float:
+        return self.height / 2
+
+    def u_of(self, daz: float) -> float:
+        """Image column of a direction daz degrees left of the optical axis."""
+        return self.cx - self.fx * _tan_deg(daz)
+
+    def v_of(self, delev: float) -> float:
+        """Image row of a direction delev degrees above the optical axis."""
+        return self.cy - self.fy * _tan_deg(delev)
+
+    def face_box(
+        self, daz: float, delev: float, distance_m: float
+    ) -> tuple[float, float, float, float]:
+        """The box of a face whose centre is at (daz, delev) relative to the optical axis."""
+        half_w = math.degrees(math.atan(FACE_WIDTH_M / 2 / distance_m))
+        half_h = math.degrees(math.atan(FACE_HEIGHT_M / 2 / distance_m))
+        return (
+            self.u_of(daz + half_w),
+            self.v_of(delev + half_h),
+            self.u_of(daz - half_w),
+            self.v_of(delev - half_h),
+        )
+
+
+class World:
+    """Simulated time, the head, the room panorama and the people; `step` advances it all."""
+
+    def __init__(
+        self,
+        head: SimulatedHead | None = None,
+        panorama: Panorama | None = None,
+        people: Sequence[Person] = (),
+        seed: int = 0,
+    ):
+        self.seed = seed
+        self.t = 0.0
+        self.head = head or SimulatedHead()
+        self.panorama = panorama or make_panorama(seed)
+        self.people: list[Person] = list(people)
+
+    def step(self, dt: float) -> None:
+        """Advance simulated time by dt seconds; the head moves, people are functions of t."""
+        self.head.step(dt)
+        self.t += dt
+
+    def add_person(self, person: Person) -> Person:
+        self.people.append(person)
+        return person
+
+    def add_poster(
+        self,
+        face_bgr: np.ndarray,
+        azimuth: float,
+        elevation: float,
+        distance_m: float,
+        name: str = "poster",
+    ) -> Person:
+        return self.add_person(poster(face_bgr, azimuth, elevation, distance_m, name))
+
+    def truth(
+        self, pose: HeadPose, width: int, height: int, fov_deg: tuple[float, float]
+    ) -> list[FaceTruth]:
+        """Every face at the current time as seen from pose, in the order of `people`."""
+        camera = Pinhole(width, height, fov_deg)
+        limits = self.head.limits
+        faces = []
+        for person in self.people:
+            place = person.at(self.t)
+            az = wrap_degrees(place.azimuth)
+            daz = wrap_degrees(az - pose.pan)
+            delev = place.elevation - pose.tilt
+            u, v = camera.u_of(daz), camera.v_of(delev)
+            faces.append(
+                FaceTruth(
+                    name=person.name,
+                    center=(u, v),
+                    box=camera.face_box(daz, delev, place.distance_m),
+                    in_view=0.0 <= u < width and 0.0 <= v < height,
+                    in_reach=limits.pan_min <= az <= limits.pan_max
+                    and limits.tilt_min <= place.elevation <= limits.tilt_max,
+                    is_poster=person.is_poster,
+                    distance_m=place.distance_m,
+                )
+            )
+        return faces
+
+
+def wrap_degrees(angle: float) -> float:
+    """The same direction expressed in -180..180."""
+    return (angle + 180.0) % 360.0 - 180.0
+
+
+def _tan_deg(angle: float) -> float:
+    # Directions at or beyond 90 degrees are behind the image plane: infinitely far out.
+    if abs(angle) >= 90.0:
+        return math.copysign(math.inf, angle)
+    return math.tan(math.radians(angle))

@@ -1,0 +1,114 @@
+"""The `eva` command line: run, diagram, config show, and its answers to bad input."""
+
+import subprocess
+import sys
+
+import pytest
+
+from app.cli import main
+
+
+def eva(*args, timeout=120):
+    return subprocess.run(
+        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def test_run_sim_skips_garbage_lines_and_answers_the_rest(tmp_path):
+    commands = tmp_path / "commands.txt"
+    commands.write_bytes(
+        b"0.5 hello\n12:xx follow me\n\xff\xfe garbage\n1.5 what is the weather\n2.5 goodbye\n"
+    )
+    result = eva("run", "--sim", "--commands", str(commands), "--config", _transcript(tmp_path))
+    assert result.returncode == 0, result.stderr
+    assert "commands.txt:2:" in result.stderr and "commands.txt:3:" in result.stderr
+    assert "Eva: Hello, I am Eva." in result.stdout
+    assert "Eva: Sorry, I did not understand that." in result.stdout
+    assert "Eva: Goodbye!" in result.stdout
+
+
+def test_missing_camera_index_fails_start_with_one_clear_message(tmp_path):
+    config = tmp_path / "eva.toml"
+    config.write_text('[camera]\nsource = "97"\n[speaker]\nkind = "transcript"\n')
+    commands = tmp_path / "c.txt"
+    commands.write_text("hello\n")
+    result = eva("run", "--config", str(config), "--commands", str(commands))
+    assert result.returncode == 2
+    assert "camera 97" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_a_file_that_is_not_a_video_fails_start_cleanly(tmp_path):
+    fake = tmp_path / "holiday.mp4"
+    fake.write_text("this is not a video\n" * 50)
+    config = tmp_path / "eva.toml"
+    config.write_text(f'[camera]\nsource = "{fake}"\n[speaker]\nkind = "transcript"\n')
+    commands = tmp_path / "c.txt"
+    commands.write_text("hello\n")
+    result = eva("run", "--config", str(config), "--commands", str(commands))
+    assert result.returncode == 2
+    assert "holiday.mp4" in result.stderr and "video" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_run_on_an_image_folder_without_servos(tmp_path):
+    import cv2
+    import numpy as np
+
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for i in range(200):
+        cv2.imwrite(str(folder / f"{i:04d}.png"), np.full((480, 640, 3), i % 255, np.uint8))
+    config = tmp_path / "eva.toml"
+    config.write_text(f'[camera]\nsource = "{folder}"\n[speaker]\nkind = "transcript"\n')
+    commands = tmp_path / "c.txt"
+    commands.write_text("0.2 follow me\n0.6 stop\n0.8 goodbye\n")
+    result = eva("run", "--config", str(config), "--commands", str(commands))
+    assert result.returncode == 0, result.stderr
+    assert "Eva: OK, I stopped." in result.stdout
+
+
+def test_missing_command_file_is_named(tmp_path, capsys):
+    assert main(["run", "--sim", "--commands", str(tmp_path / "nope.txt")]) == 2
+    assert "nope.txt" in capsys.readouterr().err
+
+
+def test_config_show_prints_effective_values(tmp_path, capsys):
+    config = tmp_path / "eva.toml"
+    config.write_text("[sim]\nseed = 42\n")
+    assert main(["config", "show", "--config", str(config)]) == 0
+    out = capsys.readouterr().out
+    assert "[sim]\nseed = 42" in out and "[camera]" in out and 'source = "0"' in out
+
+
+def test_config_show_names_a_wrong_key(tmp_path, capsys):
+    config = tmp_path / "eva.toml"
+    config.write_text("[camera]\nresolution = 3\n")
+    assert main(["config", "show", "--config", str(config)]) == 2
+    assert "camera.resolution" in capsys.readouterr().err
+
+
+def test_diagram_mermaid_lists_every_state(capsys):
+    assert main(["diagram", "--format", "mermaid"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("stateDiagram-v2")
+    for state in ("start", "main", "response", "follow_face", "end"):
+        assert f"as {state}" in out
+    assert "follow_face --> response" in out
+
+
+def test_diagram_svg(tmp_path):
+    import shutil
+
+    if shutil.which("dot") is None:
+        pytest.skip("Graphviz's dot is not installed (apt-get install graphviz)")
+    out = tmp_path / "chart.svg"
+    assert main(["diagram", "--format", "svg", "--output", str(out)]) == 0
+    text = out.read_text()
+    assert "<svg" in text and "follow_face" in text.replace("Follow face", "follow_face")
+
+
+def _transcript(tmp_path):
+    config = tmp_path / "transcript.toml"
+    config.write_text('[speaker]\nkind = "transcript"\n')
+    return str(config)

@@ -1,0 +1,124 @@
+"""`eva demo` end to end, and the simulated session's repeatability."""
+
+import json
+import subprocess
+import sys
+
+import cv2
+import pytest
+
+from app.config import load_config, set_value
+from app.devices import build
+from app.schedule import CommandSchedule
+from app.session import SimulatedSession
+from speech.command_file import read_commands
+from speech.commands import english
+
+SCRIPTED_STATES = [
+    "start",
+    "main",
+    "response",
+    "main",  # hello
+    "response",
+    "follow_face",  # follow me
+    "response",
+    "main",  # stop
+    "response",
+    "main",  # look left
+    "response",
+    "end",  # goodbye
+]
+
+
+@pytest.fixture(scope="module")
+def demo_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "demo",
+            "--report",
+            str(out / "r.json"),
+            "--video",
+            str(out / "demo.mp4"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    return result, out
+
+
+def test_demo_exits_cleanly_with_the_scripted_states(demo_run):
+    result, out = demo_run
+    assert result.returncode == 0, result.stderr
+    report = json.loads((out / "r.json").read_text())
+    assert report["states"] == SCRIPTED_STATES
+    assert report["exit"] == "end"
+    assert [c["intent"] for c in report["commands"]] == [
+        "hello",
+        "follow",
+        "stop",
+        "look",
+        "goodbye",
+    ]
+    assert report["transcript"][0] == "Hello, I am Eva."
+    assert "Eva: Goodbye!" in result.stdout
+
+
+def test_demo_follows_the_person_and_finds_them_again(demo_run):
+    _, out = demo_run
+    follow = json.loads((out / "r.json").read_text())["follow"]
+    assert follow["centred_fraction"] >= 0.9
+    assert follow["times_left_reach"] >= 1  # the scenario really leaves the head's reach
+    assert follow["reacquired"] is True
+    assert follow["frames"] > 25 * 30  # about 29 s of following at 30 Hz
+    assert follow["mean_error_px"] < 0.1 * 640
+
+
+def test_demo_reports_how_fast_stop_preempted_following(demo_run):
+    _, out = demo_run
+    report = json.loads((out / "r.json").read_text())
+    assert report["preempt_ms"] is not None and report["preempt_ms"] > 0
+
+
+def test_demo_video_has_every_frame(demo_run):
+    _, out = demo_run
+    report = json.loads((out / "r.json").read_text())
+    video = cv2.VideoCapture(str(out / "demo.mp4"))
+    frames = int(video.get(cv2.CAP_PROP_FRAME_COUNT))
+    ok, image = video.read()
+    video.release()
+    assert ok and image.shape == (480, 640, 3)
+    # One frame per 1/30 s until goodbye (parking afterwards is not filmed).
+    assert abs(frames - report["commands"][-1]["t"] * 30) <= 2
+
+
+def short_session(seed):
+    config = load_config(None)
+    set_value(config, "sim.seed", seed)
+    set_value(config, "speaker.kind", "transcript")
+    built = build(config, simulated=True)
+    steps = []
+    schedule = CommandSchedule(read_commands(["0.5 follow me", "7 goodbye"]).commands)
+    session = SimulatedSession(built.robot, built.world, english(), schedule)
+    record = session._on_follow_step
+
+    def keep(step):
+        record(step)
+        steps.append((step.frame_index, step.track.box if step.track else None, step.goal))
+
+    built.robot.on_follow_step = keep
+    session.run()
+    return steps, session.meter.summary()
+
+
+def test_simulated_session_is_repeatable_for_a_seed(capsys):
+    first, summary_a = short_session(seed=3)
+    second, summary_b = short_session(seed=3)
+    assert first == second and summary_a == summary_b
+    assert len(first) > 150
+    other, _ = short_session(seed=4)
+    assert other != first  # another room, other noise
