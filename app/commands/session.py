@@ -1,0 +1,92 @@
+"""`eva demo`, `eva run`, `eva config show`, `eva diagram`: sessions and their set-up."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from app.cli import Commands, add_common
+from app.config import Config, dump_toml, load_config, set_value
+from app.demo import run_demo
+from app.runner import RunOptions, run_session
+
+
+def register(cli: Commands) -> None:
+    demo = cli.top.add_parser("demo", help="a scripted session in the simulated world")
+    add_common(demo)
+    _session_flags(demo)
+    demo.set_defaults(handler=_demo)
+
+    run = cli.top.add_parser("run", help="run Eva on the configured devices")
+    add_common(run)
+    _session_flags(run)
+    run.add_argument("--sim", action="store_true", help="use the simulated world")
+    run.add_argument(
+        "--commands",
+        metavar="FILE|-",
+        default="-",
+        help="commands, one per line, optionally time-stamped ('12.5 follow me'); - = stdin",
+    )
+    run.set_defaults(handler=_run)
+
+    diagram = cli.top.add_parser("diagram", help="write the state chart")
+    diagram.add_argument("--format", choices=("mermaid", "svg", "dot"), default="mermaid")
+    diagram.add_argument("--output", "-o", metavar="FILE", help="file to write (default stdout)")
+    diagram.set_defaults(handler=_diagram)
+
+    config = cli.top.add_parser("config", help="configuration")
+    config_sub = config.add_subparsers(dest="config_command", required=True, metavar="ACTION")
+    show = config_sub.add_parser("show", help="print the effective configuration")
+    add_common(show)
+    show.set_defaults(handler=_config_show)
+
+
+def _session_flags(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seed", type=int, help="seed of the simulated world (sim.seed)")
+    parser.add_argument("--video", metavar="OUT.mp4", help="write the annotated view")
+    parser.add_argument("--report", metavar="OUT.json", help="write the session report")
+
+
+def config_of(args: argparse.Namespace) -> Config:
+    """The configuration file of --config with the command line's overrides applied."""
+    config = load_config(args.config)
+    if getattr(args, "seed", None) is not None:
+        set_value(config, "sim.seed", args.seed)
+    return config
+
+
+def _demo(args: argparse.Namespace) -> int:
+    return run_demo(config_of(args), RunOptions(video=args.video, report=args.report))
+
+
+def _run(args: argparse.Namespace) -> int:
+    options = RunOptions(
+        video=args.video, report=args.report, simulated=args.sim, commands=args.commands
+    )
+    return run_session(config_of(args), options)[0]
+
+
+def _config_show(args: argparse.Namespace) -> int:
+    sys.stdout.write(dump_toml(config_of(args)))
+    return 0
+
+
+def _diagram(args: argparse.Namespace) -> int:
+    from statemachine.contrib.diagram import formatter
+
+    from states.chart import EvaChart
+
+    try:
+        text = formatter.render(EvaChart, args.format)
+    except Exception as err:  # Graphviz missing or failing: say what to install
+        if args.format == "svg":
+            raise OSError(
+                f"svg needs Graphviz's dot ({err}); install it: apt-get install graphviz"
+            ) from err
+        raise
+    if args.output:
+        Path(args.output).write_text(text, encoding="utf-8")
+    else:
+        sys.stdout.write(text if text.endswith("\n") else text + "\n")
+    return 0
