@@ -321,20 +321,22 @@ def _paint_window(
 
 
 def _paint_shelf(p: _RoomPainter, rng: np.random.Generator, wall: int, s0: float, w: float) -> None:
-    wood = _muted(rng, 60, 120, warm=True)
+    wood = _muted(rng, 70, 120, warm=True)
     top = rng.uniform(1.7, 2.1)
-    p.rect(wall, s0, s0 + w, 0.0, top, tuple(0.6 * c for c in wood))  # back panel
-    boards = np.arange(0.05, top, rng.uniform(0.32, 0.4))
-    for z in boards:
-        shelf_top = z + 0.03
+    spacing = rng.uniform(0.3, 0.36)
+    # Books nearly fill each shelf and differ in hue more than in brightness: a
+    # dark gap over a bright row of books is what Viola-Jones takes for eyes.
+    p.rect(wall, s0, s0 + w, 0.0, top, tuple(0.85 * c for c in wood))  # back panel
+    for z in np.arange(0.05, top - spacing, spacing):
         s = s0 + 0.04
         while s < s0 + w - 0.1:  # books of random width, height and colour
             book = rng.uniform(0.025, 0.06)
-            height = rng.uniform(0.16, 0.28)
-            if z + height < top - 0.03 and rng.random() < 0.85:
-                colour = tuple(float(c) for c in rng.uniform(40, 200, 3))
-                p.rect(wall, s, s + book, shelf_top, shelf_top + height, colour)
-            s += book + rng.uniform(0.0, 0.01)
+            height = spacing * rng.uniform(0.75, 0.95)
+            if rng.random() < 0.92:
+                brightness = rng.uniform(80, 140)
+                colour = tuple(float(c) for c in brightness * rng.uniform(0.6, 1.4, 3))
+                p.rect(wall, s, s + book, z + 0.03, z + 0.03 + height, colour)
+            s += book + rng.uniform(0.0, 0.004)
         p.rect(wall, s0, s0 + w, z, z + 0.03, wood)
     p.rect(wall, s0, s0 + 0.04, 0.0, top, wood)
     p.rect(wall, s0 + w - 0.04, s0 + w, 0.0, top, wood)
