@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from app.config import Config
@@ -46,27 +47,29 @@ def limits_of(config: Config) -> JointLimits:
     return JointLimits(h.pan_min, h.pan_max, h.tilt_min, h.tilt_max)
 
 
+def build_detector(config: Config) -> FaceDetector:
+    d = config.detector
+    return FaceDetector(
+        cascade=d.cascade,
+        scale_factor=d.scale_factor,
+        min_neighbors=d.min_neighbors,
+        min_size=d.min_size,
+        full_frame_scale=d.full_frame_scale,
+    )
+
+
+def build_follow_settings(config: Config) -> FollowSettings:
+    return FollowSettings(**dataclasses.asdict(config.follow))
+
+
 def build(config: Config, simulated: bool) -> Build:
     """The robot for `config`; `simulated` puts camera and head in the simulated world."""
     voice = {"voice": config.speaker.voice, "rate": config.speaker.rate}
     speaker = make_speaker(
         config.speaker.kind, **(voice if config.speaker.kind != "transcript" else {})
     )
-    detector = FaceDetector(
-        cascade=config.detector.cascade,
-        scale_factor=config.detector.scale_factor,
-        min_neighbors=config.detector.min_neighbors,
-        min_size=config.detector.min_size,
-        full_frame_scale=config.detector.full_frame_scale,
-    )
-    follow = FollowSettings(
-        full_scan_every=config.follow.full_scan_every,
-        scan_after_s=config.follow.scan_after_s,
-        scan_hold_s=config.follow.scan_hold_s,
-        q_position=config.follow.q_position,
-        q_velocity=config.follow.q_velocity,
-        r=config.follow.r,
-    )
+    detector = build_detector(config)
+    follow = build_follow_settings(config)
     fov = (config.camera.fov_deg[0], config.camera.fov_deg[1])
     if simulated or config.head.kind == "sim":
         head = SimulatedHead(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 import time
@@ -11,8 +12,9 @@ from pathlib import Path
 from app.config import Config
 from app.devices import build
 from app.overlay import VideoSink
+from app.recording import Recorder
 from app.schedule import CommandSchedule, TypedCommands
-from app.session import LiveSession, Session, SimulatedSession
+from app.session import LiveSession, LockstepSession, Session, SimulatedSession
 from speech.command_file import iter_commands, open_commands
 from speech.commands import english
 
@@ -27,6 +29,7 @@ class RunOptions:
     simulated: bool = False
     commands: str = "-"
     max_s: float | None = None
+    record: str | None = None
 
 
 def schedule_for(commands: str):
@@ -49,19 +52,20 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     video = None
     if options.video:
         video = VideoSink(options.video, config.sim.fps, (robot.camera.width, robot.camera.height))
+    recorder = None
+    if options.record:
+        geometry = {"width": robot.camera.width, "height": robot.camera.height}
+        geometry["fov_deg"] = list(robot.camera.fov_deg)
+        recorder = Recorder(options.record, dataclasses.asdict(config), geometry, config.sim.fps)
+    common = {"video": video, "max_s": options.max_s, "recorder": recorder}
     session: Session
     if built.world is not None:
+        paced = isinstance(schedule, TypedCommands)
         session = SimulatedSession(
-            robot,
-            built.world,
-            english(),
-            schedule,
-            fps=config.sim.fps,
-            video=video,
-            max_s=options.max_s,
+            robot, built.world, english(), schedule, fps=config.sim.fps, paced=paced, **common
         )
     else:
-        session = LiveSession(robot, english(), schedule, video=video, max_s=options.max_s)
+        session = LiveSession(robot, english(), schedule, **common)
     started = time.perf_counter()
     try:
         chart = session.run()
@@ -90,7 +94,7 @@ def make_report(session: Session, chart, wall_s: float) -> dict:
         "transcript": list(getattr(session.robot.speaker, "transcript", [])),
         "wall_s": round(wall_s, 2),
     }
-    if isinstance(session, SimulatedSession):
+    if isinstance(session, LockstepSession):
         report["follow"] = session.meter.summary()
-        report["sim_s"] = round(session.world.t, 3)
+        report["sim_s"] = round(session.now(), 3)
     return report

@@ -15,9 +15,10 @@ import time
 from dataclasses import dataclass, field
 
 from app.overlay import VideoSink, annotate
+from app.recording import Recorder, truth_dict
 from app.report import FollowMeter
 from hardware.frame_feed import FrameFeed
-from hardware.protocols import DeviceError
+from hardware.protocols import DeviceError, Frame
 from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
 from states.chart import EvaChart
@@ -49,8 +50,10 @@ class Session:
         schedule,
         video: VideoSink | None = None,
         max_s: float | None = None,
+        recorder: Recorder | None = None,
     ):
         self.robot = robot
+        self.recorder = recorder
         self.language = language
         self.schedule = schedule
         self.video = video
@@ -71,6 +74,8 @@ class Session:
             {"t": round(t, 3), "text": command.text, "intent": intent.name if intent else None}
         )
         self.log.last_command = command.text
+        if self.recorder is not None:
+            self.recorder.command(t, command.text)
         was_following = chart.follow_face.is_active
         sent = time.perf_counter()
         chart.send("command", intent=intent, text=command.text)
@@ -96,50 +101,94 @@ class Session:
         return step
 
 
-class SimulatedSession(Session):
-    """Lockstep run in the simulated world; measures following against the truth."""
+class LockstepSession(Session):
+    """Frame by frame, each finished before the next is captured: the simulated world, or a
+    recording played back. Measures following against the truth that comes with the frames."""
 
-    def __init__(self, robot: Robot, world, language, schedule, fps: float = 30.0, **kwargs):
+    def __init__(self, robot: Robot, language, schedule, **kwargs):
         super().__init__(robot, language, schedule, **kwargs)
-        self.world = world
-        self.dt = 1.0 / fps
         self.meter = FollowMeter(robot.camera.width, robot.camera.height)
+
+    def _capture(self) -> tuple[Frame, list[dict]] | None:
+        """The next frame and the true faces in it; None when there are no more."""
+        raise NotImplementedError
 
     def run(self) -> EvaChart:
         self.chart = chart = EvaChart(self.robot)
-        camera, world = self.robot.camera, self.world
         following = False
         while not chart.is_terminated:
-            self._deliver_due(world.t)
+            self._deliver_due(self.now())
             if chart.is_terminated:
                 break
-            world.step(self.dt)
-            frame = camera.read()
+            captured = self._capture()
+            if captured is None:
+                break
+            frame, truths = captured
+            if self.recorder is not None:
+                frame = self.recorder.frame(frame)
             self.robot.frames.publish(frame)
             state = chart.state_id
             self._record(frame, state)
+            if self.recorder is not None:
+                self.recorder.frame_event(frame, self.robot.head.position(), state, truths)
             if state == "follow_face":
                 following = True
-                self._measure(frame.t)
+                self._measure(frame.t, truths)
             elif following:
                 following = False
                 self.meter.pause()
+        self._finish()
+        if self.recorder is not None:
+            self.recorder.close(self.now())
         return chart
 
-    def _measure(self, t: float) -> None:
-        camera = self.robot.camera
-        truths = [
-            truth
-            for truth in self.world.truth(
-                self.world.head.pose_exact(), camera.width, camera.height, camera.fov_deg
-            )
-            if not truth.is_poster
-        ]
-        if not truths:
+    def now(self) -> float:
+        raise NotImplementedError
+
+    def _finish(self) -> None:
+        """Whatever must happen after the last frame (a replay's trailing commands)."""
+
+    def _measure(self, t: float, truths: list[dict]) -> None:
+        people = [truth for truth in truths if not truth["is_poster"]]
+        if not people:
             self.meter.add(t, None, False, False)
             return
-        truth = truths[0]
-        self.meter.add(t, truth.center, truth.in_view, truth.in_reach)
+        truth = people[0]
+        self.meter.add(t, tuple(truth["center"]), truth["in_view"], truth["in_reach"])
+
+
+class SimulatedSession(LockstepSession):
+    """The simulated world, stepped one frame at a time: the same seed, the same session."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        world,
+        language,
+        schedule,
+        fps: float = 30.0,
+        paced: bool = False,
+        **kwargs,
+    ):
+        """`paced` keeps simulated time in step with the wall clock (for a person watching
+        or typing); otherwise the world runs as fast as the CPU allows."""
+        super().__init__(robot, language, schedule, **kwargs)
+        self.world = world
+        self.dt = 1.0 / fps
+        self.paced = paced
+        self._wall_start = time.monotonic()
+
+    def now(self) -> float:
+        return self.world.t
+
+    def _capture(self) -> tuple[Frame, list[dict]]:
+        world, camera = self.world, self.robot.camera
+        if self.paced:
+            time.sleep(max(0.0, self._wall_start + world.t + self.dt - time.monotonic()))
+        world.step(self.dt)
+        frame = camera.read()
+        truths = world.truth(world.head.pose_exact(), camera.width, camera.height, camera.fov_deg)
+        return frame, [truth_dict(truth) for truth in truths]
 
 
 class LiveSession(Session):
@@ -163,6 +212,8 @@ class LiveSession(Session):
             stop.set()
             if capture.is_alive():
                 capture.join(timeout=2.0)
+            if self.recorder is not None:
+                self.recorder.close(time.monotonic() - t0)
         return chart
 
     def _capture(self, stop: threading.Event) -> None:
@@ -173,8 +224,13 @@ class LiveSession(Session):
             except DeviceError as err:
                 log.warning("%s", err)
                 return
+            if self.recorder is not None:
+                frame = self.recorder.frame(frame)
             self.robot.frames.publish(frame)
-            self._record(frame, self.chart.state_id)
+            state = self.chart.state_id
+            self._record(frame, state)
+            if self.recorder is not None:
+                self.recorder.frame_event(frame, self.robot.head.position(), state, [])
 
 
 def new_feed(simulated: bool) -> FrameFeed:

@@ -63,12 +63,26 @@ class BoxKalman:
         self.P = phi @ self.P @ phi.T + self.Q  # P = Phi P Phi' + Q
         return self.box
 
-    def correct(self, box: Box) -> Box:
-        """Fold in a measured box (only when a detection arrives)."""
+    def innovation(self, box: Box, r_scale: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """The innovation y of a measured box and its covariance S (R scaled by r_scale)."""
         self._require()
         z = np.array([box.x1, box.y1, box.x2, box.y2])
         y = z - self.C @ self.x  # innovation y = z - C x
-        S = self.C @ self.P @ self.C.T + self.R  # S = C P C' + R
+        S = self.C @ self.P @ self.C.T + r_scale * self.R  # S = C P C' + R
+        return y, S
+
+    def mahalanobis2(self, box: Box) -> float:
+        """Squared Mahalanobis distance of a measured box from the prediction, y' S^-1 y.
+
+        For a box the filter explains it follows a chi-square law with 4 degrees of
+        freedom, so a chi-square quantile is a gate in the same units for any box size.
+        """
+        y, S = self.innovation(box)
+        return float(y @ np.linalg.solve(S, y))
+
+    def correct(self, box: Box, r_scale: float = 1.0) -> Box:
+        """Fold in a measured box; r_scale > 1 for measurements less exact than a detection."""
+        y, S = self.innovation(box, r_scale)
         K = self.P @ self.C.T @ np.linalg.inv(S)  # K = P C' S^-1
         self.x = self.x + K @ y  # x = x + K y
         self.P = (np.eye(8) - K @ self.C) @ self.P  # P = (I - K C) P

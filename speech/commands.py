@@ -131,6 +131,28 @@ DIRECTIONS = Slot.closed(
     }
 )
 
+# The object classes Eva can be asked to find: the thesis's (table 7.1) and its spoken words
+# (table 7.2). Spoken form -> class name, so "plane" finds the airplane.
+OBJECTS: Mapping[str, str] = MappingProxyType(
+    {
+        "mug": "mug",
+        "cup": "cup",
+        "banana": "banana",
+        "apple": "apple",
+        "bowl": "bowl",
+        "hammer": "hammer",
+        "car": "car",
+        "airplane": "airplane",
+        "plane": "airplane",
+        "horse": "horse",
+        "bottle": "bottle",
+        "microphone": "microphone",
+    }
+)
+
+# A new person's name can be any words, so "learn person" takes an open slot.
+NEW_PERSON = Slot.open(max_words=3)
+
 ENGLISH_TEMPLATES: Mapping[str, Sequence[str]] = MappingProxyType(
     {
         "hello": (
@@ -159,13 +181,49 @@ ENGLISH_TEMPLATES: Mapping[str, Sequence[str]] = MappingProxyType(
             "see you [later | soon]",
             "good night [eva]",
         ),
+        "learn_person": (
+            "learn [a | the] [new] person [<person>]",
+            "(learn | remember) my face",
+            "my name is <person>",
+        ),
+        "who_am_i": (
+            "who am i",
+            "do you know me",
+            "(what's | what is) my name",
+        ),
+        "classify_object": (
+            "(what's | what is) (this | that)",
+            "classify [the | this] object",
+            "what do you see",
+        ),
+        "find": ("(find | search [for]) [the | a | my] <object>",),
+        "good_job": (
+            "(good | great | nice) job",
+            "well done",
+        ),
+        "again": (
+            "again",
+            "say [that | it] again",
+            "repeat [that | it]",
+            "pardon",
+        ),
     }
 )
 
 
-def english(names: Iterable[str] = ()) -> CommandLanguage:
-    """The default English commands, with `names` (enrolled people) allowed as <name>."""
-    return CommandLanguage(ENGLISH_TEMPLATES, {"name": Slot.closed(names), "direction": DIRECTIONS})
+def english(
+    names: Iterable[str] = (), objects: Iterable[str] | Mapping[str, str] = OBJECTS
+) -> CommandLanguage:
+    """The default English commands: `names` (enrolled people) as <name>, `objects` as <object>."""
+    return CommandLanguage(
+        ENGLISH_TEMPLATES,
+        {
+            "name": Slot.closed(names),
+            "direction": DIRECTIONS,
+            "person": NEW_PERSON,
+            "object": Slot.closed(objects),
+        },
+    )
 
 
 ENGLISH = english()

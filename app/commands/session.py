@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
+import time
 from pathlib import Path
 
 from app.cli import Commands, add_common
 from app.config import Config, dump_toml, load_config, set_value
 from app.demo import run_demo
-from app.runner import RunOptions, run_session
+from app.runner import RunOptions, make_report, run_session
 
 
 def register(cli: Commands) -> None:
@@ -28,12 +30,25 @@ def register(cli: Commands) -> None:
         default="-",
         help="commands, one per line, optionally time-stamped ('12.5 follow me'); - = stdin",
     )
+    run.add_argument("--record", metavar="DIR", help="record frames, poses and commands")
     run.set_defaults(handler=_run)
+
+    replay = cli.top.add_parser("replay", help="re-run perception and the chart on a recording")
+    replay.add_argument("folder", metavar="DIR", help="a folder written by eva run --record")
+    replay.add_argument("--report", metavar="OUT.json", help="write the replay's report")
+    add_common(replay)
+    replay.set_defaults(handler=_replay)
 
     diagram = cli.top.add_parser("diagram", help="write the state chart")
     diagram.add_argument("--format", choices=("mermaid", "svg", "dot"), default="mermaid")
     diagram.add_argument("--output", "-o", metavar="FILE", help="file to write (default stdout)")
     diagram.set_defaults(handler=_diagram)
+
+    soak = cli.bench.add_parser("soak", help="the simulated world under commands for M minutes")
+    soak.add_argument("--minutes", type=float, default=5.0, help="wall-clock minutes (default 5)")
+    soak.add_argument("--json", metavar="OUT", help="write the figures as JSON")
+    add_common(soak)
+    soak.set_defaults(handler=_soak)
 
     config = cli.top.add_parser("config", help="configuration")
     config_sub = config.add_subparsers(dest="config_command", required=True, metavar="ACTION")
@@ -62,9 +77,44 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     options = RunOptions(
-        video=args.video, report=args.report, simulated=args.sim, commands=args.commands
+        video=args.video,
+        report=args.report,
+        simulated=args.sim,
+        commands=args.commands,
+        record=args.record,
     )
     return run_session(config_of(args), options)[0]
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from app.replay import replay
+
+    started = time.perf_counter()
+    session = replay(args.folder)
+    report = make_report(session, session.chart, time.perf_counter() - started)
+    if args.report:
+        Path(args.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+    else:
+        json.dump(report, sys.stdout, indent=2)
+        print()
+    return 0
+
+
+def _soak(args: argparse.Namespace) -> int:
+    from app.soak import soak
+
+    figures = soak(config_of(args), args.minutes)
+    text = json.dumps(figures, indent=2)
+    if args.json:
+        Path(args.json).write_text(text + "\n", encoding="utf-8")
+    print(text)
+    growth = figures["rss_mb_end"] / figures["rss_mb_start"] - 1.0
+    print(
+        f"rss growth {growth:+.1%} (target < 10 %); threads {figures['threads_start']} -> "
+        f"{figures['threads_end']}; errors {figures['errors']}",
+        file=sys.stderr,
+    )
+    return 0
 
 
 def _config_show(args: argparse.Namespace) -> int:

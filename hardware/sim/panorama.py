@@ -321,12 +321,12 @@ def _paint_window(
 
 
 def _paint_shelf(p: _RoomPainter, rng: np.random.Generator, wall: int, s0: float, w: float) -> None:
-    wood = _muted(rng, 70, 120, warm=True)
+    wood = _muted(rng, 190, 230)  # a white-painted shelf
     top = rng.uniform(1.7, 2.1)
     spacing = rng.uniform(0.3, 0.36)
     # Books nearly fill each shelf and differ in hue more than in brightness: a
     # dark gap over a bright row of books is what Viola-Jones takes for eyes.
-    p.rect(wall, s0, s0 + w, 0.0, top, tuple(0.85 * c for c in wood))  # back panel
+    p.rect(wall, s0, s0 + w, 0.0, top, tuple(0.8 * c for c in wood))  # back panel
     for z in np.arange(0.05, top - spacing, spacing):
         s = s0 + 0.04
         while s < s0 + w - 0.1:  # books of random width, height and colour

@@ -1,0 +1,191 @@
+"""Session recordings: every frame, head pose, command and (simulated) truth, for replay.
+
+A recording is a folder:
+    session.json    format version, configuration, camera geometry, frame rate
+    frames/NNNNNN.jpg
+    events.jsonl    one JSON object a line: frames (time, pose, truth) and commands
+
+Perception runs on the frame as stored (JPEG-decoded), not on the camera's raw
+frame, so a replay sees exactly the pixels the live run saw.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from hardware.protocols import Frame, HeadPose
+
+FORMAT = "eva-recording"
+VERSION = 1
+JPEG_QUALITY = 92
+
+
+class RecordingError(ValueError):
+    """A recording folder that cannot be replayed; the message says what is wrong."""
+
+
+@dataclass(frozen=True)
+class FrameEvent:
+    index: int
+    t: float
+    pose: HeadPose
+    state: str
+    truth: tuple[dict, ...]  # simulated faces: name, center, in_view, in_reach, is_poster
+
+
+@dataclass(frozen=True)
+class CommandEvent:
+    t: float
+    text: str
+    before_frame: int  # delivered just before this frame index was captured
+
+
+class Recorder:
+    """Writes a recording while a session runs."""
+
+    def __init__(self, folder: str | Path, config: dict, geometry: dict, fps: float):
+        self.folder = Path(folder)
+        if self.folder.exists() and any(self.folder.iterdir()):
+            raise RecordingError(f"recording folder {self.folder} is not empty")
+        (self.folder / "frames").mkdir(parents=True, exist_ok=True)
+        header = {
+            "format": FORMAT,
+            "version": VERSION,
+            "config": config,
+            "camera": geometry,
+            "fps": fps,
+        }
+        (self.folder / "session.json").write_text(json.dumps(header, indent=2) + "\n")
+        self._events = (self.folder / "events.jsonl").open("w", encoding="utf-8")
+        self.next_index = 0
+
+    def frame(self, frame: Frame) -> Frame:
+        """Store the frame; returns it as stored, for perception to use."""
+        ok, jpeg = cv2.imencode(".jpg", frame.image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+        if not ok:
+            raise OSError(f"cannot encode frame {frame.index} for the recording")
+        path = self.folder / "frames" / f"{frame.index:06d}.jpg"
+        path.write_bytes(jpeg.tobytes())
+        self.next_index = frame.index + 1
+        stored = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
+        return Frame(t=frame.t, image=stored, index=frame.index)
+
+    def frame_event(self, frame: Frame, pose: HeadPose, state: str, truth: list) -> None:
+        self._write(
+            {
+                "kind": "frame",
+                "index": frame.index,
+                "t": frame.t,
+                "pose": [pose.pan, pose.tilt],
+                "state": state,
+                "truth": truth,
+            }
+        )
+
+    def command(self, t: float, text: str) -> None:
+        self._write({"kind": "command", "t": t, "text": text, "before_frame": self.next_index})
+
+    def close(self, t: float) -> None:
+        self._write({"kind": "end", "t": t})
+        self._events.close()
+
+    def _write(self, event: dict) -> None:
+        self._events.write(json.dumps(event) + "\n")
+        self._events.flush()
+
+
+def truth_dict(truth) -> dict:
+    """A simulated face's truth as plain JSON data (what the meter and recordings use)."""
+    data = dataclasses.asdict(truth)
+    return {
+        "name": data["name"],
+        "center": list(data["center"]),
+        "in_view": bool(data["in_view"]),
+        "in_reach": bool(data["in_reach"]),
+        "is_poster": bool(data.get("is_poster", False)),
+    }
+
+
+@dataclass
+class Recording:
+    """A recording read back: its header, frame events and command events."""
+
+    folder: Path
+    header: dict
+    frames: list[FrameEvent]
+    commands: list[CommandEvent]
+    end_t: float
+
+    def image(self, index: int) -> np.ndarray:
+        path = self.folder / "frames" / f"{index:06d}.jpg"
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if image is None:
+            raise RecordingError(f"recording {self.folder}: frame {path.name} is missing or bad")
+        return image
+
+    def frames_with_commands(self) -> Iterator[tuple[list[CommandEvent], FrameEvent | None]]:
+        """Each frame with the commands delivered just before it; trailing commands last."""
+        pending = list(self.commands)
+        for event in self.frames:
+            due = [c for c in pending if c.before_frame <= event.index]
+            pending = pending[len(due) :]
+            yield due, event
+        if pending:
+            yield pending, None
+
+
+def read_recording(folder: str | Path) -> Recording:
+    """Read and check a recording folder; RecordingError says what is wrong with it."""
+    folder = Path(folder)
+    header_path = folder / "session.json"
+    if not header_path.is_file():
+        raise RecordingError(f"{folder} is no recording: session.json is missing")
+    try:
+        header = json.loads(header_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise RecordingError(f"{header_path}: cannot be read ({err})") from None
+    if header.get("format") != FORMAT:
+        raise RecordingError(f"{folder} is no Eva recording (format {header.get('format')!r})")
+    if header.get("version") != VERSION:
+        raise RecordingError(
+            f"{folder} was recorded by format version {header.get('version')}; "
+            f"this Eva replays version {VERSION}"
+        )
+    frames, commands, end_t = [], [], None
+    events_path = folder / "events.jsonl"
+    if not events_path.is_file():
+        raise RecordingError(f"recording {folder}: events.jsonl is missing")
+    for number, line in enumerate(events_path.read_text(encoding="utf-8").splitlines(), 1):
+        try:
+            event = json.loads(line)
+            kind = event["kind"]
+            if kind == "frame":
+                frames.append(
+                    FrameEvent(
+                        event["index"],
+                        float(event["t"]),
+                        HeadPose(*event["pose"]),
+                        event["state"],
+                        tuple(event["truth"]),
+                    )
+                )
+            elif kind == "command":
+                commands.append(
+                    CommandEvent(float(event["t"]), event["text"], int(event["before_frame"]))
+                )
+            elif kind == "end":
+                end_t = float(event["t"])
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+            raise RecordingError(f"{events_path}:{number}: bad event ({err})") from None
+    if end_t is None:
+        raise RecordingError(
+            f"recording {folder} is incomplete (the session did not end; was it killed?)"
+        )
+    return Recording(folder, header, frames, commands, end_t)

@@ -1,0 +1,103 @@
+"""`eva bench soak`: the simulated world under an endless stream of commands, watched for
+leaks (memory, threads) and errors, for a head that runs all day at a fair."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import itertools
+import threading
+import time
+from collections.abc import Callable, Iterator
+
+from app.config import Config, set_value
+from app.devices import build
+from app.session import SimulatedSession
+from speech.command_file import TimedCommand
+from speech.commands import english
+
+# One round of what visitors say; every command the chart knows appears.
+ROUND = (
+    "hello",
+    "follow me",
+    "how are you",
+    "follow me",
+    "stop",
+    "look left",
+    "look right",
+    "what is the weather like",
+    "look ahead",
+    "sleep",
+    "stop",
+)
+GAP_S = 2.5  # simulated seconds between commands
+WARM_UP_FRACTION = 0.1  # memory "at start" is read after this share of the run
+
+
+def rss_mb() -> float:
+    """Resident memory of this process (Linux /proc), in MiB."""
+    with open("/proc/self/status", encoding="ascii") as status:
+        for line in status:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    raise OSError("VmRSS not found in /proc/self/status")
+
+
+class SoakSchedule:
+    """Commands every GAP_S simulated seconds until the wall-clock deadline, then goodbye."""
+
+    def __init__(self, minutes: float, on_warm: Callable[[], None]):
+        self._deadline = time.monotonic() + minutes * 60.0
+        self._warm_at = time.monotonic() + minutes * 60.0 * WARM_UP_FRACTION
+        self._on_warm = on_warm
+        self._texts = itertools.cycle(ROUND)
+        self._next_t = 1.0
+        self._finished = False
+        self.count = 0
+        self.last_t = 0.0
+
+    def due(self, now: float) -> Iterator[tuple[float, TimedCommand]]:
+        if self._warm_at is not None and time.monotonic() >= self._warm_at:
+            self._warm_at = None
+            self._on_warm()
+        while not self._finished and now >= self._next_t:
+            text = next(self._texts)
+            if time.monotonic() >= self._deadline:
+                text, self._finished = "goodbye", True
+            self.count += 1
+            self.last_t = self._next_t
+            yield self._next_t, TimedCommand(self._next_t, text, 0)
+            self._next_t += GAP_S
+
+    @property
+    def exhausted(self) -> bool:
+        return self._finished
+
+
+def soak(config: Config, minutes: float) -> dict:
+    set_value(config, "speaker.kind", "transcript")
+    start = {}
+
+    def warm() -> None:
+        start["rss"] = rss_mb()
+
+    schedule = SoakSchedule(minutes, warm)
+    built = build(config, simulated=True)
+    session = SimulatedSession(built.robot, built.world, english(), schedule)
+    start["threads"] = threading.active_count()  # idle, as at the end
+    started = time.monotonic()
+    with contextlib.redirect_stdout(io.StringIO()):
+        chart = session.run()
+    if "rss" not in start:
+        warm()
+    return {
+        "minutes": round((time.monotonic() - started) / 60.0, 3),
+        "sim_minutes": round(built.world.t / 60.0, 3),
+        "rss_mb_start": round(start["rss"], 1),
+        "rss_mb_end": round(rss_mb(), 1),
+        "threads_start": start["threads"],
+        "threads_end": threading.active_count(),
+        "errors": len(chart.problems),
+        "commands": schedule.count,
+        "exit": "end" if chart.is_terminated else "running",
+    }

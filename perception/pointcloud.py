@@ -1,0 +1,161 @@
+"""Point clouds: the `Cloud` message and PCD/PLY reading and writing (pypcd4, trimesh).
+
+Organised clouds (a depth camera's 640x480 grid) keep their NaN points so that
+pixel neighbours stay neighbours; `Cloud.finite()` drops them when a step wants
+only measured points.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+
+class CloudError(ValueError):
+    """A point-cloud file or array that cannot be used; the message names it and why."""
+
+
+@dataclass(frozen=True, eq=False)
+class Cloud:
+    """Points in metres (N x 3 float32, NaN where a pixel had no depth), in the sensor frame.
+
+    `colors` are RGB uint8 (N x 3) and `labels` a per-point uint32 ground-truth field
+    when the source has them. `width` x `height` is the pixel grid of an organised
+    cloud (height 1 when unorganised).
+    """
+
+    points: np.ndarray
+    colors: np.ndarray | None = None
+    labels: np.ndarray | None = None
+    width: int = 0
+    height: int = 1
+
+    def __post_init__(self) -> None:
+        points = np.asarray(self.points, dtype=np.float32)
+        if points.ndim != 2 or points.shape[1] != 3:
+            raise CloudError(f"cloud points must be N x 3, got shape {points.shape}")
+        object.__setattr__(self, "points", points)
+        if self.width == 0:
+            object.__setattr__(self, "width", len(points))
+            object.__setattr__(self, "height", 1)
+        if self.width * self.height != len(points):
+            raise CloudError(
+                f"cloud grid {self.width}x{self.height} does not hold {len(points)} points"
+            )
+        for name in ("colors", "labels"):
+            value = getattr(self, name)
+            if value is not None and len(value) != len(points):
+                raise CloudError(f"cloud {name} has {len(value)} rows for {len(points)} points")
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def organised(self) -> bool:
+        return self.height > 1
+
+    def valid(self) -> np.ndarray:
+        """Mask of points with finite coordinates."""
+        return np.isfinite(self.points).all(axis=1)
+
+    def select(self, mask: np.ndarray) -> Cloud:
+        """The points where `mask` (boolean or index array) holds, as an unorganised cloud."""
+        return Cloud(
+            self.points[mask],
+            None if self.colors is None else self.colors[mask],
+            None if self.labels is None else self.labels[mask],
+        )
+
+    def finite(self) -> Cloud:
+        """The measured points only (drops NaN), unorganised."""
+        return self.select(self.valid())
+
+
+def read_cloud(path: str | os.PathLike[str]) -> Cloud:
+    """Read a PCD (ascii, binary, binary_compressed) or PLY point cloud."""
+    path = Path(path)
+    if not path.is_file():
+        raise CloudError(f"{path}: no such point-cloud file")
+    suffix = path.suffix.lower()
+    if suffix == ".pcd":
+        return _read_pcd(path)
+    if suffix == ".ply":
+        return _read_ply(path)
+    raise CloudError(f"{path}: unknown point-cloud format {suffix!r} (use .pcd or .ply)")
+
+
+def _read_pcd(path: Path) -> Cloud:
+    import pypcd4
+
+    try:
+        pc = pypcd4.PointCloud.from_path(path)
+        data = pc.pc_data
+        width, height = int(pc.metadata.width), int(pc.metadata.height)
+    except Exception as err:  # pypcd4 raises many kinds on a damaged file
+        raise CloudError(f"{path}: not a readable PCD file ({type(err).__name__}: {err})") from err
+    names = data.dtype.names or ()
+    if not {"x", "y", "z"} <= set(names):
+        raise CloudError(f"{path}: PCD has no x y z fields (fields: {' '.join(names)})")
+    if len(data) != width * height:
+        raise CloudError(
+            f"{path}: PCD is truncated: {len(data)} points for a {width}x{height} grid"
+        )
+    points = np.stack([data["x"], data["y"], data["z"]], axis=1).astype(np.float32)
+    colors = None
+    for name in ("rgba", "rgb"):
+        if name in names:
+            colors = _unpack_rgb(data[name])
+            break
+    labels = data["label"].astype(np.uint32) if "label" in names else None
+    return Cloud(points, colors, labels, width, height)
+
+
+def _unpack_rgb(packed: np.ndarray) -> np.ndarray:
+    """PCL packs colour as 0xAARRGGBB in a uint32, or in the bits of a float32 'rgb'."""
+    bits = np.ascontiguousarray(packed).view(np.uint32)
+    return np.stack([(bits >> 16) & 255, (bits >> 8) & 255, bits & 255], axis=1).astype(np.uint8)
+
+
+def _read_ply(path: Path) -> Cloud:
+    import trimesh
+
+    try:
+        loaded = trimesh.load(path, process=False)
+    except Exception as err:
+        raise CloudError(f"{path}: not a readable PLY file ({type(err).__name__}: {err})") from err
+    vertices = getattr(loaded, "vertices", None)
+    if vertices is None or len(vertices) == 0:
+        raise CloudError(f"{path}: PLY holds no vertices")
+    colors = None
+    raw = getattr(loaded, "colors", None)
+    if raw is None and hasattr(loaded, "visual"):
+        raw = getattr(loaded.visual, "vertex_colors", None)
+    if raw is not None and len(raw) == len(vertices):
+        colors = np.asarray(raw)[:, :3].astype(np.uint8)
+    return Cloud(np.asarray(vertices, dtype=np.float32), colors)
+
+
+def write_pcd(
+    cloud: Cloud, path: str | os.PathLike[str], encoding: str = "binary_compressed"
+) -> None:
+    """Write `cloud` as PCD (ascii, binary or binary_compressed), keeping its grid and fields."""
+    import pypcd4
+
+    fields: list[str] = ["x", "y", "z"]
+    types: list[type] = [np.float32] * 3
+    columns = [cloud.points[:, 0], cloud.points[:, 1], cloud.points[:, 2]]
+    if cloud.colors is not None:
+        c = cloud.colors.astype(np.uint32)
+        fields.append("rgb")
+        types.append(np.uint32)
+        columns.append((255 << 24) | (c[:, 0] << 16) | (c[:, 1] << 8) | c[:, 2])
+    if cloud.labels is not None:
+        fields.append("label")
+        types.append(np.uint32)
+        columns.append(cloud.labels.astype(np.uint32))
+    pc = pypcd4.PointCloud.from_points(columns, tuple(fields), tuple(types))
+    pc.metadata.width, pc.metadata.height = cloud.width, cloud.height
+    pc.save(path, encoding=pypcd4.Encoding(encoding))

@@ -1,0 +1,393 @@
+"""The dashboard over HTTP, fed by a real simulated session: status, stream, chart, commands,
+token, paths outside the page, a port in use, and no thread left behind."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import threading
+import time
+import urllib.error
+import urllib.request
+
+import cv2
+import numpy as np
+import pytest
+
+from app.config import load_config, set_value
+from app.dashboard import HIGHLIGHT, Dashboard, DashboardError, highlight
+from app.devices import build
+from app.schedule import CommandSchedule
+from app.session import SimulatedSession
+from app.status import Person, StatusBoard, thumbnail
+from hardware.protocols import Frame
+from speech.command_file import TimedCommand
+from speech.commands import english
+
+STATUS_KEYS = {"state", "fps", "latency_ms", "head", "last_utterance", "people"}
+
+
+class BoardFeed:
+    """What the session's wiring does for the dashboard, done from outside it: paces the
+    lockstep world to real time, reports every frame, step and command to the board, and
+    hands the board's typed commands to the session as its schedule."""
+
+    def __init__(
+        self, session: SimulatedSession, board: StatusBoard, schedule=None, paced: bool = True
+    ):
+        self.session, self.board, self.paced = session, board, paced
+        self.schedule = schedule or CommandSchedule([])
+        self.last_t = 0.0
+        self._t0 = time.perf_counter()
+        self._read_at = time.perf_counter()
+        robot = session.robot
+        inner_step, inner_read, inner_deliver = (
+            robot.on_follow_step,
+            robot.camera.read,
+            session.deliver,
+        )
+
+        def on_step(step):
+            inner_step(step)
+            board.step(step)
+
+        def read():
+            frame = inner_read()
+            self._read_at = time.perf_counter()
+            return frame
+
+        def deliver(t, command):
+            inner_deliver(t, command)
+            chart = session.chart
+            intent = session.language.parse(command.text)
+            board.heard(t, command.text, intent, reply=chart.reply, source="typed")
+            board.state(chart.state_id)
+
+        robot.on_follow_step, robot.camera.read, session.deliver = on_step, read, deliver
+
+    def due(self, now: float):
+        # The session asks once per frame, with the world's time: the end of the last frame's
+        # work, and the loop's pacing point.
+        frame, chart = self.session.robot.frames.latest, self.session.chart
+        if frame is not None:
+            latency = (time.perf_counter() - self._read_at) * 1000.0
+            head = self.session.robot.head.position()
+            self.board.frame(frame, chart.state_id, head, latency)
+        wait = self._t0 + now - time.perf_counter()
+        if self.paced and wait > 0:
+            time.sleep(wait)
+        yield from self.schedule.due(now)
+        yield from self.board.due(now)
+
+    @property
+    def exhausted(self) -> bool:
+        return False
+
+
+@contextlib.contextmanager
+def simulated_session(board: StatusBoard, max_s: float = 120.0):
+    """A paced simulated session in a thread, feeding `board`; ends with goodbye on exit."""
+    config = load_config(None)
+    set_value(config, "speaker.kind", "transcript")
+    built = build(config, simulated=True)
+    session = SimulatedSession(built.robot, built.world, english(), None, max_s=max_s)
+    session.schedule = BoardFeed(session, board)
+    thread = threading.Thread(target=_quietly(session.run), daemon=True)
+    thread.start()
+    try:
+        yield session
+    finally:
+        if not board.closed:
+            with contextlib.suppress(ValueError):
+                board.submit("goodbye")
+        thread.join(timeout=20)
+        board.state("end")
+        board.close()
+
+
+def _quietly(run):
+    def quiet():
+        with contextlib.redirect_stdout(io.StringIO()):
+            run()
+
+    return quiet
+
+
+def get(url: str, headers: dict | None = None, data: bytes | None = None):
+    """(status, headers, body) of a request; HTTP errors are answers, not exceptions."""
+    request = urllib.request.Request(url, data=data, headers=headers or {})
+    try:
+        with urllib.request.urlopen(request, timeout=5) as reply:
+            return reply.status, reply.headers, reply.read()
+    except urllib.error.HTTPError as err:
+        return err.code, err.headers, err.read()
+
+
+def post_command(base: str, text, headers: dict | None = None):
+    head = {"Content-Type": "application/json", **(headers or {})}
+    return get(base + "api/command", head, json.dumps({"text": text}).encode())
+
+
+def wait_for(predicate, timeout: float = 10.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = predicate()
+        if value:
+            return value
+        time.sleep(0.05)
+    raise AssertionError(f"not within {timeout} s: {predicate.__doc__ or predicate}")
+
+
+def status(base: str) -> dict:
+    code, _, body = get(base + "api/status")
+    assert code == 200
+    return json.loads(body)
+
+
+def read_parts(url: str, count: int) -> list[bytes]:
+    """The first `count` JPEGs of an MJPEG stream."""
+    parts = []
+    with urllib.request.urlopen(url, timeout=5) as reply:
+        assert reply.headers.get_content_type() == "multipart/x-mixed-replace"
+        while len(parts) < count:
+            line = reply.readline()
+            if line.lower().startswith(b"content-length:"):
+                length = int(line.split(b":")[1])
+                reply.readline()
+                parts.append(reply.read(length))
+    return parts
+
+
+@pytest.fixture(scope="module")
+def live():
+    """A dashboard on loopback showing a paced simulated session."""
+    board = StatusBoard()
+    with simulated_session(board) as session, Dashboard(board, port=0) as dash:
+        wait_for(lambda: board.snapshot().frame_index > 10, 20)
+        yield session, board, dash.url
+
+
+def test_status_has_exactly_the_issue_fields_and_a_live_frame_rate(live):
+    _, _, base = live
+    doc = status(base)
+    assert set(doc) == STATUS_KEYS
+    assert isinstance(doc["state"], str) and doc["state"] in {"main", "follow_face", "response"}
+    assert set(doc["head"]) == {"pan", "tilt"}
+    assert all(isinstance(doc["head"][k], float) for k in ("pan", "tilt"))
+    # Paced to real time: about the simulated camera's 30 Hz, not the lockstep's thousands.
+    assert 10.0 < doc["fps"] < 45.0
+    assert doc["latency_ms"] >= 0.0
+    assert isinstance(doc["people"], list)
+
+
+def test_typed_command_reaches_the_chart_as_if_spoken(live):
+    session, _, base = live
+    code, _, body = post_command(base, "  follow me ")
+    assert code == 202 and json.loads(body) == {"accepted": "follow me"}
+    doc = wait_for(lambda: (d := status(base))["state"] == "follow_face" and d)
+    heard = doc["last_utterance"]
+    assert heard["text"] == "follow me"
+    assert heard["intent"] == {"name": "follow", "slots": {}}
+    assert heard["confidence"] == 1.0 and heard["alternatives"] == []
+    assert heard["reply"]
+    assert any(c["text"] == "follow me" for c in session.log.commands)
+
+    start = status(base)["head"]
+    wait_for(lambda: status(base)["head"] != start)  # the head moves while it follows
+
+    code, _, _ = post_command(base, "look left")
+    assert code == 202
+    doc = wait_for(lambda: (d := status(base))["state"] == "main" and d)
+    assert doc["last_utterance"]["intent"] == {"name": "look", "slots": {"direction": "left"}}
+
+
+def test_bad_commands_get_one_clear_error_and_the_session_runs_on(live):
+    _, _, base = live
+    for text, says in [
+        ("", "empty"),
+        ("follow\nme", "control character"),
+        ("x" * 300, "more than 200"),
+        (42, "expected text"),
+    ]:
+        code, _, body = post_command(base, text)
+        assert code == 400, text
+        assert says in json.loads(body)["error"]
+    code, _, body = get(base + "api/command", {"Content-Type": "application/json"}, b"{nope")
+    assert code == 400 and "not JSON" in json.loads(body)["error"]
+    # A form post (what a foreign page can send unasked) is refused.
+    code, _, _ = get(base + "api/command", {"Content-Type": "text/plain"}, b'{"text": "stop"}')
+    assert code == 415
+    code, _, _ = post_command(base, "stop", {"Origin": "http://evil.example"})
+    assert code == 403
+    before = status(base)
+    time.sleep(0.3)
+    assert status(base)["fps"] > 10 and before["state"] == status(base)["state"]
+
+
+def test_stream_shows_moving_annotated_frames(live):
+    _, _, base = live
+    parts = read_parts(base + "stream.mjpg", 3)
+    images = [cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in parts]
+    assert all(image.shape == (480, 640, 3) for image in images)
+    assert np.abs(images[0].astype(int) - images[-1].astype(int)).mean() > 0.1
+    code, headers, body = get(base + "frame.jpg")
+    assert code == 200 and headers.get_content_type() == "image/jpeg" and body[:2] == b"\xff\xd8"
+
+
+def test_chart_highlights_the_current_state(live):
+    _, _, base = live
+    code, headers, body = get(base + "chart.svg?state=main")
+    assert code == 200 and headers.get_content_type() == "image/svg+xml"
+    svg = body.decode()
+    main = svg[svg.index("<title>main</title>") :]
+    assert HIGHLIGHT in main[: main.index("</g>")]
+    assert svg.count(HIGHLIGHT) == 1
+    # An unknown state falls back to the live one instead of echoing the query.
+    code, _, body = get(base + "chart.svg?state=<script>")
+    assert code == 200 and b"<script>" not in body and HIGHLIGHT.encode() in body
+
+
+def test_highlight_touches_only_the_named_node():
+    svg = (
+        '<g id="node2" class="node">\n<title>main</title>\n<path fill="white"/></g>'
+        '<g id="node3" class="node">\n<title>end</title>\n<path fill="white"/></g>'
+    )
+    out = highlight(svg, "end")
+    assert out.count(HIGHLIGHT) == 1 and out.index(HIGHLIGHT) > out.index("<title>end")
+
+
+def test_page_is_self_contained(live):
+    _, _, base = live
+    code, headers, body = get(base)
+    assert code == 200 and headers.get_content_type() == "text/html"
+    page = body.decode()
+    for part in ('src="stream.mjpg"', 'id="chart"', 'id="heard"', 'id="people"', 'id="command"'):
+        assert part in page
+    assert "http://" not in page and "https://" not in page and "//cdn" not in page
+
+
+def test_people_and_their_thumbnails(live):
+    _, board, base = live
+    face = np.full((120, 100, 3), 128, np.uint8)
+    board.set_people([Person("Ada", thumbnail(face)), Person("Grace")])
+    assert status(base)["people"] == ["Ada", "Grace"]
+    code, headers, body = get(base + "people/0.jpg")
+    assert code == 200 and cv2.imdecode(np.frombuffer(body, np.uint8), 1).shape == (96, 96, 3)
+    assert get(base + "people/1.jpg")[0] == 404  # Grace has no picture
+    assert get(base + "people/7.jpg")[0] == 404
+    code, _, body = get(base + "api/dashboard")
+    assert json.loads(body)["people"][0] == {"name": "Ada", "thumbnail": "people/0.jpg"}
+
+
+@pytest.mark.parametrize(
+    "path",
+    ["etc/passwd", "../app/dashboard.py", "%2e%2e/app", "stream.mjpg/x", "api", "index.html"],
+)
+def test_paths_outside_the_page_are_404(live, path):
+    _, _, base = live
+    code, _, body = get(base + path)
+    assert code == 404 and b"error" in body
+
+
+def test_wrong_method_is_405_and_foreign_host_is_403(live):
+    _, _, base = live
+    assert get(base + "api/status", data=b"{}")[0] == 405
+    assert get(base + "api/status", {"Host": "attacker.example:8080"})[0] == 403
+    assert get(base + "api/status", {"Host": "localhost:1"})[0] == 200
+
+
+def test_non_loopback_bind_needs_the_token_on_every_request():
+    board = StatusBoard()
+    board.frame(_frame(0), "main")
+    with Dashboard(board, host="0.0.0.0", port=0) as dash:
+        assert dash.token and len(dash.token) >= 16
+        assert f"?token={dash.token}" in dash.url
+        base = f"http://127.0.0.1:{dash.port}/"
+        for path in ["", "api/status", "stream.mjpg", "chart.svg", "frame.jpg", "nowhere"]:
+            assert get(base + path)[0] == 401, path
+        assert post_command(base, "stop")[0] == 401
+        assert list(board.due(0.0)) == []  # the refused post queued nothing
+        assert get(base + "api/status", {"Authorization": "Bearer wrong-token-123456"})[0] == 401
+        good = {"Authorization": f"Bearer {dash.token}"}
+        assert get(base + "api/status", good)[0] == 200
+        assert get(base + "nowhere", good)[0] == 404
+        # The page opened with ?token= hands the browser a cookie for its own requests.
+        code, headers, _ = get(f"{base}?token={dash.token}")
+        cookie = headers["Set-Cookie"]
+        assert code == 200 and "HttpOnly" in cookie and "SameSite=Strict" in cookie
+        jar = {"Cookie": cookie.split(";")[0]}
+        assert get(base + "frame.jpg", jar)[0] == 200
+        assert post_command(base, "stop", jar)[0] == 202
+
+
+def test_given_token_is_used_and_a_short_one_refused():
+    board = StatusBoard()
+    token = "a-long-enough-secret-token"
+    with Dashboard(board, host="0.0.0.0", port=0, token=token) as dash:
+        base = f"http://127.0.0.1:{dash.port}/"
+        assert get(base + "api/status")[0] == 401
+        assert get(f"{base}api/status?token={token}")[0] == 200
+    with pytest.raises(DashboardError, match="at least 16 characters"):
+        Dashboard(board, host="0.0.0.0", port=0, token="short").start()
+
+
+def test_port_in_use_is_a_clear_error_and_the_first_keeps_serving():
+    board = StatusBoard()
+    with Dashboard(board, port=0) as first:
+        with pytest.raises(DashboardError, match=f"port {first.port} .* already in use"):
+            Dashboard(board, port=first.port).start()
+        assert get(f"http://127.0.0.1:{first.port}/api/status")[0] == 200
+
+
+def test_stop_ends_open_streams_and_leaves_no_thread():
+    board = StatusBoard()
+    before = threading.active_count()
+    dash = Dashboard(board, port=0).start()
+    feeding = threading.Event()
+
+    def feed():
+        i = 0
+        while not feeding.is_set():
+            board.frame(_frame(i), "main")
+            i += 1
+            time.sleep(0.02)
+
+    feeder = threading.Thread(target=feed)
+    feeder.start()
+    reply = urllib.request.urlopen(dash.url + "stream.mjpg", timeout=5)
+    reply.read(1000)
+    started = time.monotonic()
+    dash.stop()
+    assert time.monotonic() - started < 3.0
+    feeding.set()
+    feeder.join()
+    reply.close()
+    assert threading.active_count() == before
+
+
+def test_board_refuses_bad_commands_and_queues_good_ones():
+    board = StatusBoard()
+    assert board.submit(" stop  ") == "stop"
+    with pytest.raises(ValueError, match="time stamp without a command"):
+        board.submit("12.5")
+    [(t, command)] = list(board.due(7.0))
+    assert t == 7.0 and command == TimedCommand(7.0, "stop", 0)
+    for _ in range(20):
+        board.submit("hello")
+    with pytest.raises(ValueError, match="already waiting"):
+        board.submit("hello")
+    board.close()
+    list(board.due(0.0))
+    with pytest.raises(ValueError, match="session has ended"):
+        board.submit("hello")
+
+
+def test_thumbnail_rejects_what_is_no_image():
+    with pytest.raises(ValueError, match="thumbnail"):
+        thumbnail(np.zeros((0, 0), np.uint8))
+
+
+def _frame(index: int) -> Frame:
+    image = np.full((480, 640, 3), index % 255, np.uint8)
+    return Frame(t=index / 30.0, image=image, index=index)

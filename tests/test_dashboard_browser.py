@@ -1,0 +1,87 @@
+"""The dashboard in a real browser: headless Chromium (Debian's chromium and chromium-driver)
+loads the page of a paced simulated session, sees the view move, types a command and sees
+the state change; it saves a screenshot to $EVA_SCREENSHOT (or the test's tmp folder)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from app.dashboard import Dashboard
+from app.status import Person, StatusBoard
+
+webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (pip)")
+from selenium.webdriver.chrome.service import Service  # noqa: E402
+from selenium.webdriver.common.by import By  # noqa: E402
+from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
+from test_dashboard import simulated_session  # noqa: E402
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+CHROMEDRIVER = shutil.which("chromedriver")
+pytestmark = pytest.mark.skipif(
+    not (CHROMIUM and CHROMEDRIVER),
+    reason="needs Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)",
+)
+
+
+@pytest.fixture
+def browser():
+    profile = tempfile.mkdtemp(prefix="eva-chromium-")
+    options = webdriver.ChromeOptions()
+    options.binary_location = CHROMIUM
+    for flag in [
+        "--headless",
+        "--no-sandbox",  # runs as root in CI
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--disable-dev-shm-usage",
+        "--window-size=1400,1000",
+        f"--user-data-dir={profile}",
+    ]:
+        options.add_argument(flag)
+    driver = webdriver.Chrome(options=options, service=Service(CHROMEDRIVER))
+    try:
+        yield driver
+    finally:
+        driver.quit()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
+def test_browser_sees_the_view_move_and_the_state_follow_a_typed_command(browser, tmp_path):
+    board = StatusBoard()
+    board.set_people([Person("Ada")])
+    with simulated_session(board), Dashboard(board, port=0) as dash:
+        browser.get(dash.url)
+        wait = WebDriverWait(browser, 15)
+        wait.until(lambda d: d.find_element(By.ID, "state").text == "main")
+        view = browser.find_element(By.ID, "view")
+        wait.until(lambda d: view.get_property("naturalWidth") == 640)
+        first = view.screenshot_as_png
+        time.sleep(0.5)
+        assert view.screenshot_as_png != first, "the camera view did not change"
+
+        box = browser.find_element(By.ID, "command")
+        box.send_keys("follow me")
+        browser.find_element(By.CSS_SELECTOR, "#command-form button").click()
+        wait.until(lambda d: d.find_element(By.ID, "state").text == "follow_face")
+        wait.until(lambda d: "follow me" in d.find_element(By.ID, "heard").text)
+        assert "follow" in browser.find_element(By.ID, "heard").text
+        chart = browser.find_element(By.ID, "chart")
+        wait.until(lambda d: "state=follow_face" in chart.get_attribute("src"))
+        wait.until(lambda d: chart.get_property("naturalWidth") > 0)
+        assert browser.find_element(By.ID, "people").text == "Ada"
+        time.sleep(1.0)  # let the head turn to the face for the picture
+
+        path = Path(os.environ.get("EVA_SCREENSHOT") or tmp_path / "dashboard.png")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        assert browser.save_screenshot(str(path))
+        assert path.stat().st_size > 10_000

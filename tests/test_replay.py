@@ -1,0 +1,106 @@
+"""Recording a simulated session and replaying it gives the same report; bad folders fail clearly."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from app.recording import RecordingError, read_recording
+from app.replay import replay
+from app.runner import make_report
+
+COMMANDS = "0.5 hello\n1 follow me\n5 stop\n5.5 look left\n6 goodbye\n"
+WALL_CLOCK_FIELDS = {"preempt_ms", "wall_s"}
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    out = tmp_path_factory.mktemp("rec")
+    (out / "c.txt").write_text(COMMANDS)
+    (out / "eva.toml").write_text('[speaker]\nkind = "transcript"\n[sim]\nseed = 5\n')
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "run",
+            "--sim",
+            "--config",
+            str(out / "eva.toml"),
+            "--commands",
+            str(out / "c.txt"),
+            "--record",
+            str(out / "session"),
+            "--report",
+            str(out / "live.json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    return out
+
+
+def test_replay_reproduces_the_live_report(recorded):
+    live = json.loads((recorded / "live.json").read_text())
+    session = replay(recorded / "session")
+    again = make_report(session, session.chart, 0.0)
+    for key in set(live) - WALL_CLOCK_FIELDS:
+        assert again[key] == live[key], key
+    assert live["follow"]["frames"] > 100  # it really followed
+    assert "follow_face" in again["states"]
+
+
+def test_replay_command_writes_the_report(recorded, tmp_path):
+    out = tmp_path / "replay.json"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "replay",
+            str(recorded / "session"),
+            "--report",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads(out.read_text())["exit"] == "end"
+
+
+def test_incomplete_recording_is_named(recorded, tmp_path):
+    broken = tmp_path / "broken"
+    broken.mkdir()
+    (broken / "session.json").write_text((recorded / "session" / "session.json").read_text())
+    lines = (recorded / "session" / "events.jsonl").read_text().splitlines()
+    (broken / "events.jsonl").write_text("\n".join(lines[:-1]) + "\n")  # no end: killed
+    with pytest.raises(RecordingError, match="incomplete"):
+        read_recording(broken)
+
+
+def test_recording_from_another_version_is_refused(recorded, tmp_path):
+    other = tmp_path / "other"
+    other.mkdir()
+    header = json.loads((recorded / "session" / "session.json").read_text())
+    header["version"] = 99
+    (other / "session.json").write_text(json.dumps(header))
+    (other / "events.jsonl").write_text('{"kind": "end", "t": 0}\n')
+    with pytest.raises(RecordingError, match="version 99"):
+        read_recording(other)
+
+
+def test_a_folder_that_is_no_recording(tmp_path):
+    with pytest.raises(RecordingError, match="session.json is missing"):
+        read_recording(tmp_path)
+    result = subprocess.run(
+        [sys.executable, "-m", "app.cli", "replay", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2 and "session.json is missing" in result.stderr
