@@ -70,6 +70,13 @@ class SimConfig:
 
 
 @dataclass
+class DashboardConfig:
+    host: str = "127.0.0.1"  # any other address needs the token on every request
+    port: int = 8080
+    token: str = ""  # empty: generated and printed at start when one is needed
+
+
+@dataclass
 class Config:
     camera: CameraConfig = field(default_factory=CameraConfig)
     head: HeadConfig = field(default_factory=HeadConfig)
@@ -77,6 +84,7 @@ class Config:
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     follow: FollowConfig = field(default_factory=FollowConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    dashboard: DashboardConfig = field(default_factory=DashboardConfig)
 
 
 CHOICES = {

@@ -21,6 +21,7 @@ import logging
 import re
 import secrets
 import socket
+import socketserver
 import threading
 import time
 from http import HTTPStatus
@@ -35,6 +36,7 @@ log = logging.getLogger(__name__)
 DEFAULT_HOST, DEFAULT_PORT = "127.0.0.1", 8080
 MIN_TOKEN_CHARS = 16
 STREAM_FPS = 15.0  # the view needs no more, and each frame costs an encode
+MAX_STREAMS = 4  # open views at once; more would only take threads from the robot
 BOUNDARY = "evaframe"
 MAX_BODY = 4096
 LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
@@ -154,6 +156,7 @@ class Dashboard:
         self.chart = chart or ChartImage()
         self.stream_fps = stream_fps
         self.stopping = threading.Event()
+        self.streams = threading.BoundedSemaphore(MAX_STREAMS)
         self._server: ThreadingHTTPServer | None = None
         self._thread: threading.Thread | None = None
 
@@ -163,6 +166,8 @@ class Dashboard:
             raise DashboardError(
                 f"dashboard: the token must be at least {MIN_TOKEN_CHARS} characters"
             )
+        if not (isinstance(self.port, int) and 0 <= self.port <= 65535):
+            raise DashboardError(f"dashboard: port {self.port!r} is not a port (0 to 65535)")
         if not is_loopback(self.host) and self.token is None:
             # Video of people leaves this machine only for those who hold the token.
             self.token = secrets.token_urlsafe(24)
@@ -216,6 +221,11 @@ class _Server(ThreadingHTTPServer):
     daemon_threads = False  # so stop() can wait for them: no thread outlives the dashboard
     block_on_close = True
     dashboard: Dashboard
+
+    def server_bind(self) -> None:
+        # HTTPServer would look up the host's full name: a DNS wait on an offline robot.
+        socketserver.TCPServer.server_bind(self)
+        self.server_name, self.server_port = str(self.server_address[0]), self.server_address[1]
 
 
 class _Server6(_Server):
@@ -341,6 +351,17 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _stream(self) -> None:
         dash = self.server.dashboard
+        if not dash.streams.acquire(blocking=False):
+            self._send_json(
+                {"error": f"{MAX_STREAMS} views are open already"}, HTTPStatus.SERVICE_UNAVAILABLE
+            )
+            return
+        try:
+            self._send_frames(dash)
+        finally:
+            dash.streams.release()
+
+    def _send_frames(self, dash: Dashboard) -> None:
         self.send_response(HTTPStatus.OK)
         self.send_header("Content-Type", f"multipart/x-mixed-replace; boundary={BOUNDARY}")
         self.send_header("Cache-Control", "no-store")

@@ -30,6 +30,9 @@ class RunOptions:
     commands: str = "-"
     max_s: float | None = None
     record: str | None = None
+    dashboard: bool = False
+    host: str | None = None
+    port: int | None = None
 
 
 def schedule_for(commands: str):
@@ -57,10 +60,11 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
         geometry = {"width": robot.camera.width, "height": robot.camera.height}
         geometry["fov_deg"] = list(robot.camera.fov_deg)
         recorder = Recorder(options.record, dataclasses.asdict(config), geometry, config.sim.fps)
-    common = {"video": video, "max_s": options.max_s, "recorder": recorder}
+    board, dashboard = _start_dashboard(config, options)
+    common = {"video": video, "max_s": options.max_s, "recorder": recorder, "status": board}
     session: Session
     if built.world is not None:
-        paced = isinstance(schedule, TypedCommands)
+        paced = isinstance(schedule, TypedCommands) or board is not None
         session = SimulatedSession(
             robot, built.world, english(), schedule, fps=config.sim.fps, paced=paced, **common
         )
@@ -72,6 +76,8 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     finally:
         if video is not None:
             video.close()
+        if dashboard is not None:
+            dashboard.stop()
     report = make_report(session, chart, time.perf_counter() - started)
     if options.report:
         Path(options.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
@@ -81,6 +87,25 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
         print("eva: could not start; see the messages above", file=sys.stderr)
         return EXIT_FAILED, report
     return EXIT_OK, report
+
+
+def _start_dashboard(config: Config, options: RunOptions):
+    """(board, server) for --dashboard, or (None, None); a busy port is said, not fatal."""
+    if not options.dashboard:
+        return None, None
+    from app.dashboard import Dashboard, DashboardError
+    from app.status import StatusBoard
+
+    board = StatusBoard()
+    host = options.host or config.dashboard.host
+    port = options.port if options.port is not None else config.dashboard.port
+    try:
+        dashboard = Dashboard(board, host, port, token=config.dashboard.token or None).start()
+    except DashboardError as err:
+        print(f"eva: no dashboard: {err}; Eva runs on without it", file=sys.stderr)
+        return None, None
+    print(f"eva: dashboard at {dashboard.url}", file=sys.stderr)
+    return board, dashboard
 
 
 def make_report(session: Session, chart, wall_s: float) -> dict:

@@ -9,6 +9,7 @@ Two loops share everything else:
 
 from __future__ import annotations
 
+import itertools
 import logging
 import threading
 import time
@@ -17,6 +18,7 @@ from dataclasses import dataclass, field
 from app.overlay import VideoSink, annotate
 from app.recording import Recorder, truth_dict
 from app.report import FollowMeter
+from app.status import StatusBoard
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import DeviceError, Frame
 from speech.command_file import TimedCommand
@@ -51,9 +53,13 @@ class Session:
         video: VideoSink | None = None,
         max_s: float | None = None,
         recorder: Recorder | None = None,
+        status: StatusBoard | None = None,
     ):
+        """`status` is the dashboard's board: it sees every frame, step and command, and
+        its typed commands arrive as if spoken (the session then ends only on goodbye)."""
         self.robot = robot
         self.recorder = recorder
+        self.status = status
         self.language = language
         self.schedule = schedule
         self.video = video
@@ -65,8 +71,10 @@ class Session:
 
     def _on_follow_step(self, step: FollowStep) -> None:
         self._step = step
+        if self.status is not None:
+            self.status.step(step)
 
-    def deliver(self, t: float, command: TimedCommand) -> None:
+    def deliver(self, t: float, command: TimedCommand, source: str = "script") -> None:
         """Hand one command to the chart and note how fast a running activity let go."""
         chart = self.chart
         intent = self.language.parse(command.text)
@@ -81,17 +89,30 @@ class Session:
         chart.send("command", intent=intent, text=command.text)
         if was_following and chart.activity_returned_at is not None:
             self.log.preempt_ms.append((chart.activity_returned_at - sent) * 1000.0)
+        if self.status is not None:
+            self.status.heard(t, command.text, intent, reply=chart.reply, source=source)
+            self.status.state(chart.state_id)
 
     def _deliver_due(self, now: float) -> None:
-        for t, command in self.schedule.due(now):
+        typed = self.status.due(now) if self.status is not None else ()
+        for source, (t, command) in itertools.chain(
+            (("script", item) for item in self.schedule.due(now)),
+            (("typed", item) for item in typed),
+        ):
             if self.chart.is_terminated:
                 return
-            self.deliver(t, command)
+            self.deliver(t, command, source)
         lingered = now - self.schedule.last_t >= LINGER_S
+        ran_out = self.schedule.exhausted and lingered and self.status is None
         too_long = self.max_s is not None and now >= self.max_s
-        if (self.schedule.exhausted and lingered) or too_long:
+        if ran_out or too_long:
             if not self.chart.is_terminated:
                 self.deliver(now, TimedCommand(now, "goodbye", 0))
+
+    def _close_status(self) -> None:
+        if self.status is not None:
+            self.status.state(self.chart.state_id)
+            self.status.close()
 
     def _record(self, frame, state: str) -> FollowStep | None:
         step = self._step if state == "follow_face" else None
@@ -126,6 +147,8 @@ class LockstepSession(Session):
             frame, truths = captured
             if self.recorder is not None:
                 frame = self.recorder.frame(frame)
+            if self.status is not None:
+                self.status.frame(frame, chart.state_id, self.robot.head.position())
             self.robot.frames.publish(frame)
             state = chart.state_id
             self._record(frame, state)
@@ -140,6 +163,7 @@ class LockstepSession(Session):
         self._finish()
         if self.recorder is not None:
             self.recorder.close(self.now())
+        self._close_status()
         return chart
 
     def now(self) -> float:
@@ -176,7 +200,7 @@ class SimulatedSession(LockstepSession):
         self.world = world
         self.dt = 1.0 / fps
         self.paced = paced
-        self._wall_start = time.monotonic()
+        self._wall_start: float | None = None
 
     def now(self) -> float:
         return self.world.t
@@ -184,6 +208,8 @@ class SimulatedSession(LockstepSession):
     def _capture(self) -> tuple[Frame, list[dict]]:
         world, camera = self.world, self.robot.camera
         if self.paced:
+            if self._wall_start is None:
+                self._wall_start = time.monotonic() - world.t
             time.sleep(max(0.0, self._wall_start + world.t + self.dt - time.monotonic()))
         world.step(self.dt)
         frame = camera.read()
@@ -214,6 +240,7 @@ class LiveSession(Session):
                 capture.join(timeout=2.0)
             if self.recorder is not None:
                 self.recorder.close(time.monotonic() - t0)
+            self._close_status()
         return chart
 
     def _capture(self, stop: threading.Event) -> None:
@@ -226,6 +253,9 @@ class LiveSession(Session):
                 return
             if self.recorder is not None:
                 frame = self.recorder.frame(frame)
+            if self.status is not None:
+                # No head pose here: on a servo bus it is a round trip; steps bring it.
+                self.status.frame(frame, self.chart.state_id)
             self.robot.frames.publish(frame)
             state = self.chart.state_id
             self._record(frame, state)

@@ -33,6 +33,8 @@ FPS_WINDOW = 30
 # Typed commands waiting for the session beyond this are refused, not queued for ever.
 MAX_PENDING = 20
 THUMBNAIL_PX = 96
+# Frame rate and latency older than this are of a loop that stopped: shown as 0.
+STALE_S = 2.0
 # A live activity lags the camera by a frame or two; an older follow step is stale.
 STEP_STALE_FRAMES = 5
 
@@ -119,8 +121,8 @@ class StatusBoard:
         self._frame: Frame | None = None
         self._frame_state = "start"
         self._head: HeadPose | None = None
-        self._latency_ms = 0.0
-        self._arrivals: deque[float] = deque(maxlen=FPS_WINDOW)
+        self._latency = (0.0, 0.0)  # (when measured, ms)
+        self._arrivals: deque[tuple[int, float]] = deque(maxlen=FPS_WINDOW)  # (index, time)
         self._step: FollowStep | None = None
         self._heard: deque[Heard] = deque(maxlen=history)
         self._people: tuple[Person, ...] = ()
@@ -133,24 +135,29 @@ class StatusBoard:
 
     # -- written by the session ------------------------------------------------------
 
-    def frame(
-        self, frame: Frame, state: str, head: HeadPose | None = None, latency_ms: float = 0.0
-    ) -> None:
-        """Every frame: the camera frame, the chart's state, the head's pose, the loop's latency."""
+    def frame(self, frame: Frame, state: str, head: HeadPose | None = None) -> None:
+        """Every frame, as it is captured (before the activity gets it): the frame, the chart's
+        state, and the head's pose when reading it is cheap (a follow step brings it too)."""
         now = time.perf_counter()
         with self._cond:
             self._frame = frame
             self._frame_state = self._state = state
-            self._head = head
-            self._latency_ms = latency_ms
-            self._arrivals.append(now)
+            if head is not None:
+                self._head = head
+            self._arrivals.append((frame.index, now))
             self._cond.notify_all()
 
     def step(self, step: FollowStep) -> None:
-        """Every frame the follow activity finished: detections and track for the overlay."""
+        """Every frame the follow activity finished: the overlay's detections and track, the
+        head's pose, and the latency from the frame's capture to this decision."""
+        now = time.perf_counter()
         with self._cond:
             self._step = step
             self._head = step.pose
+            for index, arrived in reversed(self._arrivals):
+                if index == step.frame_index:
+                    self._latency = (now, 1000.0 * (now - arrived))
+                    break
 
     def state(self, state: str) -> None:
         """On a state change between frames (the chart's state id)."""
@@ -229,12 +236,14 @@ class StatusBoard:
 
     def snapshot(self) -> Snapshot:
         with self._cond:
-            arrivals = tuple(self._arrivals)
+            arrivals = tuple(t for _, t in self._arrivals)
             frame = self._frame
+            measured_at, latency_ms = self._latency
             snap = Snapshot(
                 state=self._state,
                 fps=_rate(arrivals),
-                latency_ms=self._latency_ms,
+                # No activity has decided anything lately: nothing is waiting, no latency.
+                latency_ms=latency_ms if time.perf_counter() - measured_at < STALE_S else 0.0,
                 head=self._head,
                 cpu_percent=self._cpu(),
                 heard=tuple(self._heard),
@@ -302,6 +311,6 @@ def _rate(arrivals: tuple[float, ...]) -> float:
     if len(arrivals) < 2:
         return 0.0
     span = arrivals[-1] - arrivals[0]
-    if span <= 0 or time.perf_counter() - arrivals[-1] > 2.0:
+    if span <= 0 or time.perf_counter() - arrivals[-1] > STALE_S:
         return 0.0
     return (len(arrivals) - 1) / span

@@ -1,8 +1,9 @@
 """Dashboard figures, measured in one run: what it costs the tracking loop's frame rate
-(the same following session with and without a dashboard that a browser watches), and how
+(the board's own per-frame calls, and the same following session watched and not watched
+through the dashboard in alternating windows), and how
 fast /api/status answers while Eva follows.
 
-    python benchmarks/bench_dashboard.py [--follow-s 10] [--pairs 2] [--requests 200]
+    python benchmarks/bench_dashboard.py [--follow-s 30] [--requests 200]
 
 Targets (issue 7): the dashboard costs the loop < 10 % of its frame rate (ratio > 0.90);
 /api/status answers within 50 ms while following.
@@ -14,11 +15,11 @@ import argparse
 import contextlib
 import io
 import statistics
-import sys
 import threading
 import time
 import urllib.request
-from pathlib import Path
+
+import numpy as np
 
 from app.config import load_config, set_value
 from app.dashboard import Dashboard
@@ -26,12 +27,10 @@ from app.devices import build
 from app.schedule import CommandSchedule
 from app.session import SimulatedSession
 from app.status import StatusBoard
+from hardware.protocols import Frame, HeadPose
 from speech.command_file import TimedCommand
 from speech.commands import english
-
-# Until the session takes a status board itself, the tests' feed does its wiring.
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_dashboard import BoardFeed  # noqa: E402
+from states.follow_face import FollowStep
 
 
 class Browser:
@@ -54,15 +53,18 @@ class Browser:
             thread.join()
 
     def _stream(self) -> None:
-        with urllib.request.urlopen(self.base + "stream.mjpg", timeout=10) as reply:
-            while not self.stop.is_set():
-                line = reply.readline()
-                if not line:
-                    return
-                if line.lower().startswith(b"content-length:"):
-                    reply.readline()
-                    reply.read(int(line.split(b":")[1]))
-                    self.frames += 1
+        try:
+            with urllib.request.urlopen(self.base + "stream.mjpg", timeout=2) as reply:
+                while not self.stop.is_set():
+                    line = reply.readline()
+                    if not line:
+                        return
+                    if line.lower().startswith(b"content-length:"):
+                        reply.readline()
+                        reply.read(int(line.split(b":")[1]))
+                        self.frames += 1
+        except TimeoutError:
+            return  # the session ended: no more frames come
 
     def _poll(self) -> None:
         while not self.stop.wait(0.4):
@@ -77,7 +79,9 @@ def following_session(follow_s: float, board: StatusBoard | None, paced: bool = 
     built = build(config, simulated=True)
     commands = [TimedCommand(1.0, "follow me", 0), TimedCommand(1.0 + follow_s, "goodbye", 0)]
     schedule = CommandSchedule(commands)
-    session = SimulatedSession(built.robot, built.world, english(), schedule)
+    session = SimulatedSession(
+        built.robot, built.world, english(), schedule, paced=paced, status=board
+    )
     steps: list[float] = []
     inner = built.robot.on_follow_step
 
@@ -86,15 +90,7 @@ def following_session(follow_s: float, board: StatusBoard | None, paced: bool = 
         inner(step)
 
     built.robot.on_follow_step = counted
-    if board is not None:
-        feed = BoardFeed(session, board, schedule, paced=paced)
-        session.schedule = feed
-        # The feed never runs out; the scripted goodbye ends the session.
     return session, steps
-
-
-def follow_fps(steps: list[float]) -> float:
-    return (len(steps) - 1) / (steps[-1] - steps[0])
 
 
 def run_quietly(session: SimulatedSession) -> None:
@@ -102,24 +98,67 @@ def run_quietly(session: SimulatedSession) -> None:
         session.run()
 
 
-def frame_rate_figures(follow_s: float, pairs: int) -> None:
-    print(f"tracking loop, lockstep as fast as the CPU allows, {follow_s:g} s of following")
-    print(f"{'run':>4} {'without fps':>12} {'with fps':>9} {'ratio':>6} {'streamed':>9}")
-    ratios = []
-    for run in range(pairs):
-        session, steps = following_session(follow_s, None)
-        run_quietly(session)
-        without = follow_fps(steps)
-        board = StatusBoard()
-        session, steps = following_session(follow_s, board)
-        with Dashboard(board, port=0) as dash, Browser(dash.url) as browser:
-            run_quietly(session)
-        with_ = follow_fps(steps)
-        ratios.append(with_ / without)
-        print(f"{run:>4} {without:>12.1f} {with_:>9.1f} {ratios[-1]:>6.3f} {browser.frames:>9}")
-    ratio = statistics.mean(ratios)
-    print(f"frame rate with / without dashboard: {ratio:.3f} (mean); cost {1 - ratio:.1%}")
-    print(f"cost / 10 % target: {(1 - ratio) / 0.10:.2f}  (below 1 meets it)")
+def board_cost_figures(frames: int = 20000) -> None:
+    """What the session's own calls cost it per frame: one frame() and one step()."""
+    board = StatusBoard()
+    image = np.zeros((480, 640, 3), np.uint8)
+    pose = HeadPose(0.0, 0.0)
+    started = time.perf_counter()
+    for i in range(frames):
+        board.frame(Frame(i / 30.0, image, i), "follow_face", pose)
+        step = FollowStep(
+            frame_index=i,
+            t=i / 30.0,
+            pose=pose,
+            detections=(),
+            track=None,
+            goal=None,
+            scanning=False,
+        )
+        board.step(step)
+    us = (time.perf_counter() - started) / frames * 1e6
+    print(f"board.frame + board.step per frame: {us:.1f} us ({us / 33333.3:.2%} of a 30 Hz frame)")
+
+
+def window_figures(follow_s: float, window_s: float = 1.0) -> None:
+    """One session feeding the board, a browser watching in every other window: the machine's
+    other load changes slowly, so neighbouring windows compare what watching costs."""
+    board = StatusBoard()
+    session, steps = following_session(follow_s, board)
+    runner = threading.Thread(target=run_quietly, args=(session,))
+    windows: list[tuple[bool, float, float]] = []
+    streamed = 0
+    with Dashboard(board, port=0) as dash:
+        runner.start()
+        while len(steps) < 2:
+            time.sleep(0.01)
+        watched = False
+        while runner.is_alive():
+            started = time.perf_counter()
+            if watched:
+                with Browser(dash.url) as browser:
+                    time.sleep(window_s)
+                streamed += browser.frames
+            else:
+                time.sleep(window_s)
+            windows.append((watched, started, time.perf_counter()))
+            watched = not watched
+        runner.join()
+    frames = {True: 0, False: 0}
+    seconds = {True: 0.0, False: 0.0}
+    for watched, start, end in windows[:-1]:  # the last one saw the session end
+        frames[watched] += sum(start <= t < end for t in steps)
+        seconds[watched] += end - start
+    unwatched, watched = (frames[w] / seconds[w] for w in (False, True))
+    ratio = watched / unwatched
+    print(
+        f"one session, {len(windows) - 1} alternating {window_s:g} s windows: "
+        f"{unwatched:.1f} fps unwatched, {watched:.1f} fps watched ({streamed} frames streamed)"
+    )
+    print(
+        f"frame rate with / without a watching browser: {ratio:.3f}; cost {1 - ratio:.1%}; "
+        f"cost / 10 % target: {(1 - ratio) / 0.10:.2f} (below 1 meets it)"
+    )
 
 
 def status_latency_figures(requests: int) -> None:
@@ -151,11 +190,12 @@ def status_latency_figures(requests: int) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--follow-s", type=float, default=10.0)
-    parser.add_argument("--pairs", type=int, default=2)
+    parser.add_argument("--follow-s", type=float, default=30.0, help="simulated seconds")
     parser.add_argument("--requests", type=int, default=200)
     args = parser.parse_args()
-    frame_rate_figures(args.follow_s, args.pairs)
+    print("tracking loop, lockstep as fast as the CPU allows, following a walking person")
+    board_cost_figures()
+    window_figures(args.follow_s)
     status_latency_figures(args.requests)
 
 

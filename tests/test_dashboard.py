@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from app.config import load_config, set_value
-from app.dashboard import HIGHLIGHT, Dashboard, DashboardError, highlight
+from app.dashboard import HIGHLIGHT, MAX_STREAMS, Dashboard, DashboardError, highlight
 from app.devices import build
 from app.schedule import CommandSchedule
 from app.session import SimulatedSession
@@ -28,71 +28,21 @@ from speech.commands import english
 STATUS_KEYS = {"state", "fps", "latency_ms", "head", "last_utterance", "people"}
 
 
-class BoardFeed:
-    """What the session's wiring does for the dashboard, done from outside it: paces the
-    lockstep world to real time, reports every frame, step and command to the board, and
-    hands the board's typed commands to the session as its schedule."""
-
-    def __init__(
-        self, session: SimulatedSession, board: StatusBoard, schedule=None, paced: bool = True
-    ):
-        self.session, self.board, self.paced = session, board, paced
-        self.schedule = schedule or CommandSchedule([])
-        self.last_t = 0.0
-        self._t0 = time.perf_counter()
-        self._read_at = time.perf_counter()
-        robot = session.robot
-        inner_step, inner_read, inner_deliver = (
-            robot.on_follow_step,
-            robot.camera.read,
-            session.deliver,
-        )
-
-        def on_step(step):
-            inner_step(step)
-            board.step(step)
-
-        def read():
-            frame = inner_read()
-            self._read_at = time.perf_counter()
-            return frame
-
-        def deliver(t, command):
-            inner_deliver(t, command)
-            chart = session.chart
-            intent = session.language.parse(command.text)
-            board.heard(t, command.text, intent, reply=chart.reply, source="typed")
-            board.state(chart.state_id)
-
-        robot.on_follow_step, robot.camera.read, session.deliver = on_step, read, deliver
-
-    def due(self, now: float):
-        # The session asks once per frame, with the world's time: the end of the last frame's
-        # work, and the loop's pacing point.
-        frame, chart = self.session.robot.frames.latest, self.session.chart
-        if frame is not None:
-            latency = (time.perf_counter() - self._read_at) * 1000.0
-            head = self.session.robot.head.position()
-            self.board.frame(frame, chart.state_id, head, latency)
-        wait = self._t0 + now - time.perf_counter()
-        if self.paced and wait > 0:
-            time.sleep(wait)
-        yield from self.schedule.due(now)
-        yield from self.board.due(now)
-
-    @property
-    def exhausted(self) -> bool:
-        return False
-
-
 @contextlib.contextmanager
 def simulated_session(board: StatusBoard, max_s: float = 120.0):
     """A paced simulated session in a thread, feeding `board`; ends with goodbye on exit."""
     config = load_config(None)
     set_value(config, "speaker.kind", "transcript")
     built = build(config, simulated=True)
-    session = SimulatedSession(built.robot, built.world, english(), None, max_s=max_s)
-    session.schedule = BoardFeed(session, board)
+    session = SimulatedSession(
+        built.robot,
+        built.world,
+        english(),
+        CommandSchedule([]),
+        paced=True,
+        max_s=max_s,
+        status=board,
+    )
     thread = threading.Thread(target=_quietly(session.run), daemon=True)
     thread.start()
     try:
@@ -102,8 +52,6 @@ def simulated_session(board: StatusBoard, max_s: float = 120.0):
             with contextlib.suppress(ValueError):
                 board.submit("goodbye")
         thread.join(timeout=20)
-        board.state("end")
-        board.close()
 
 
 def _quietly(run):
@@ -129,14 +77,14 @@ def post_command(base: str, text, headers: dict | None = None):
     return get(base + "api/command", head, json.dumps({"text": text}).encode())
 
 
-def wait_for(predicate, timeout: float = 10.0):
+def wait_for(predicate, timeout: float = 10.0, what: str = "the condition"):
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         value = predicate()
         if value:
             return value
         time.sleep(0.05)
-    raise AssertionError(f"not within {timeout} s: {predicate.__doc__ or predicate}")
+    raise AssertionError(f"{what} did not come within {timeout} s")
 
 
 def status(base: str) -> dict:
@@ -164,7 +112,7 @@ def live():
     """A dashboard on loopback showing a paced simulated session."""
     board = StatusBoard()
     with simulated_session(board) as session, Dashboard(board, port=0) as dash:
-        wait_for(lambda: board.snapshot().frame_index > 10, 20)
+        wait_for(lambda: board.snapshot().frame_index > 10, 20, "the session's first frames")
         yield session, board, dash.url
 
 
@@ -177,7 +125,7 @@ def test_status_has_exactly_the_issue_fields_and_a_live_frame_rate(live):
     assert all(isinstance(doc["head"][k], float) for k in ("pan", "tilt"))
     # Paced to real time: about the simulated camera's 30 Hz, not the lockstep's thousands.
     assert 10.0 < doc["fps"] < 45.0
-    assert doc["latency_ms"] >= 0.0
+    assert doc["latency_ms"] == 0.0  # nothing follows yet, so nothing waits for a decision
     assert isinstance(doc["people"], list)
 
 
@@ -195,6 +143,8 @@ def test_typed_command_reaches_the_chart_as_if_spoken(live):
 
     start = status(base)["head"]
     wait_for(lambda: status(base)["head"] != start)  # the head moves while it follows
+    # Capture to follow decision: measured, and far below a frame period on a paced loop.
+    assert 0.0 < wait_for(lambda: status(base)["latency_ms"]) < 1000.0
 
     code, _, _ = post_command(base, "look left")
     assert code == 202
@@ -340,6 +290,14 @@ def test_port_in_use_is_a_clear_error_and_the_first_keeps_serving():
         assert get(f"http://127.0.0.1:{first.port}/api/status")[0] == 200
 
 
+def test_bad_port_or_host_is_a_clear_error():
+    board = StatusBoard()
+    with pytest.raises(DashboardError, match="port 70000 is not a port"):
+        Dashboard(board, port=70000).start()
+    with pytest.raises(DashboardError, match="cannot resolve host 'no.such.host.invalid'"):
+        Dashboard(board, host="no.such.host.invalid", port=0).start()
+
+
 def test_stop_ends_open_streams_and_leaves_no_thread():
     board = StatusBoard()
     before = threading.active_count()
@@ -364,6 +322,21 @@ def test_stop_ends_open_streams_and_leaves_no_thread():
     feeder.join()
     reply.close()
     assert threading.active_count() == before
+
+
+def test_views_beyond_the_limit_are_refused():
+    board = StatusBoard()
+    board.frame(_frame(0), "main")
+    with Dashboard(board, port=0) as dash:
+        stream = dash.url + "stream.mjpg"
+        views = [urllib.request.urlopen(stream, timeout=5) for _ in range(MAX_STREAMS)]
+        try:
+            code, _, body = get(stream)
+            assert code == 503 and b"views are open" in body
+            assert get(dash.url + "api/status")[0] == 200
+        finally:
+            for view in views:
+                view.close()
 
 
 def test_board_refuses_bad_commands_and_queues_good_ones():

@@ -61,6 +61,9 @@ def _session_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, help="seed of the simulated world (sim.seed)")
     parser.add_argument("--video", metavar="OUT.mp4", help="write the annotated view")
     parser.add_argument("--report", metavar="OUT.json", help="write the session report")
+    parser.add_argument("--dashboard", action="store_true", help="serve the live dashboard")
+    parser.add_argument("--host", help="dashboard address (dashboard.host, default 127.0.0.1)")
+    parser.add_argument("--port", type=int, help="dashboard port (dashboard.port, default 8080)")
 
 
 def config_of(args: argparse.Namespace) -> Config:
@@ -72,7 +75,13 @@ def config_of(args: argparse.Namespace) -> Config:
 
 
 def _demo(args: argparse.Namespace) -> int:
-    return run_demo(config_of(args), RunOptions(video=args.video, report=args.report))
+    options = RunOptions(video=args.video, report=args.report)
+    _dashboard_options(options, args)
+    return run_demo(config_of(args), options)
+
+
+def _dashboard_options(options: RunOptions, args: argparse.Namespace) -> None:
+    options.dashboard, options.host, options.port = args.dashboard, args.host, args.port
 
 
 def _run(args: argparse.Namespace) -> int:
@@ -83,6 +92,7 @@ def _run(args: argparse.Namespace) -> int:
         commands=args.commands,
         record=args.record,
     )
+    _dashboard_options(options, args)
     return run_session(config_of(args), options)[0]
 
 

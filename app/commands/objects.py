@@ -1,0 +1,357 @@
+"""`eva objects train|classify|segment|esf`, `eva eval segmentation`, `eva eval objects`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+
+from app.cli import Commands, add_common
+from app.paths import data_dir
+from hardware.depth_protocol import DepthFrame
+from hardware.sim.depth import TableObject, TableScene
+from perception.esf import EsfSettings, esf
+from perception.object_classifier import (
+    Descriptors,
+    ObjectClassifier,
+    ObjectModel,
+    describe_dataset,
+    load_model,
+    mesh_dataset,
+    save_model,
+    train_model,
+)
+from perception.pointcloud import Cloud, read_cloud
+from perception.procedural_objects import default_model, make_object
+from perception.render_views import ViewSettings, sample_surface
+from perception.segmentation import object_in_front, object_iou, segment
+from states.classify_object import classify_cloud
+
+
+def register(cli: Commands) -> None:
+    objects = cli.top.add_parser("objects", help="point clouds and the object classifier")
+    sub = objects.add_subparsers(dest="objects_command", required=True, metavar="ACTION")
+
+    train = sub.add_parser("train", help="train a model from meshes (one folder per class)")
+    add_common(train)
+    train.add_argument("mesh_dir", metavar="MESH_DIR")
+    train.add_argument("--views", type=int, default=40, help="rendered views per mesh")
+    train.add_argument("--out", metavar="MODEL", help="model file (default: data dir)")
+    train.set_defaults(handler=_train)
+
+    classify = sub.add_parser("classify", help="classify the object in front of the sensor")
+    add_common(classify)
+    classify.add_argument("cloud", metavar="CLOUD")
+    classify.add_argument("--model", metavar="M", help="model file (default: trained or built-in)")
+    classify.add_argument("--json", action="store_true")
+    classify.set_defaults(handler=_classify)
+
+    seg = sub.add_parser("segment", help="table plane and object segments of a cloud")
+    add_common(seg)
+    seg.add_argument("cloud", metavar="CLOUD")
+    seg.add_argument("--json", action="store_true")
+    seg.set_defaults(handler=_segment)
+
+    desc = sub.add_parser("esf", help="the 640-value ESF descriptor of a cloud")
+    add_common(desc)
+    desc.add_argument("cloud", metavar="CLOUD")
+    desc.add_argument("--seed", type=int, default=0)
+    desc.add_argument("--json", action="store_true")
+    desc.set_defaults(handler=_esf)
+
+    ev_seg = cli.eval.add_parser("segmentation", help="object IoU on mOSD-labelled clouds")
+    add_common(ev_seg)
+    ev_seg.add_argument("--clouds", required=True, metavar="DIR")
+    ev_seg.add_argument("--json", metavar="OUT")
+    ev_seg.set_defaults(handler=_eval_segmentation)
+
+    ev_obj = cli.eval.add_parser("objects", help="classification accuracy on meshes")
+    add_common(ev_obj)
+    ev_obj.add_argument("--meshes", metavar="DIR")
+    ev_obj.add_argument("--split", choices=("views", "instances"), default="views")
+    ev_obj.add_argument("--seeds", type=int, default=1)
+    ev_obj.add_argument("--train-meshes", metavar="A")
+    ev_obj.add_argument("--test-meshes", metavar="B")
+    ev_obj.add_argument("--views", type=int, default=40, help="rendered views per mesh")
+    ev_obj.add_argument("--workers", type=int, default=1, help="processes rendering views")
+    ev_obj.add_argument("--cache", metavar="DIR", help="keep descriptors here between runs")
+    ev_obj.add_argument("--json", metavar="OUT")
+    ev_obj.add_argument("--plot", metavar="OUT.png", help="confusion matrix")
+    ev_obj.set_defaults(handler=_eval_objects)
+
+
+def model_path(args: argparse.Namespace) -> Path:
+    return data_dir(args.data_dir) / "objects" / "model.skops"
+
+
+def object_model(args: argparse.Namespace) -> ObjectModel:
+    """--model, else the model `eva objects train` saved, else the built-in default."""
+    if getattr(args, "model", None):
+        return load_model(args.model)
+    trained = model_path(args)
+    if trained.is_file():
+        return load_model(trained)
+    return default_model(data_dir(args.data_dir), progress=_progress("training built-in"))
+
+
+def _progress(what: str):
+    return lambda name: print(f"{what}: {name}", file=sys.stderr, flush=True)
+
+
+def _train(args: argparse.Namespace) -> int:
+    model = train_model(
+        args.mesh_dir,
+        ViewSettings(views=args.views),
+        progress=lambda i: _progress("views")(f"{i.label}/{i.path.name}"),
+    )
+    out = Path(args.out) if args.out else model_path(args)
+    save_model(model, out)
+    print(f"model of {len(model.classes)} classes ({', '.join(model.classes)}) saved to {out}")
+    return 0
+
+
+def _classify(args: argparse.Namespace) -> int:
+    cloud = read_cloud(args.cloud)
+    answer = classify_cloud(cloud, object_model(args))
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "label": answer.label,
+                    "probability": answer.probability,
+                    "points": answer.points,
+                    "reason": answer.reason,
+                }
+            )
+        )
+    else:
+        print(answer.sentence())
+    return 0
+
+
+def _segment(args: argparse.Namespace) -> int:
+    cloud = read_cloud(args.cloud)
+    result = segment(cloud)
+    front = object_in_front(result)
+    segments = [
+        {"points": len(s), "centroid": list(s.centroid), "extent_m": s.extent_m}
+        for s in result.segments
+    ]
+    front_index = None if front is None else result.segments.index(front)
+    if args.json:
+        plane = {"normal": list(result.plane.normal), "d": result.plane.d}
+        points = int(np.count_nonzero(result.labels == 0))
+        print(
+            json.dumps(
+                {"plane": {**plane, "points": points}, "segments": segments, "front": front_index}
+            )
+        )
+    else:
+        print(f"plane {result.plane.normal} d={result.plane.d:.3f}; {len(segments)} segments")
+        for k, s in enumerate(segments):
+            mark = " <- in front" if k == front_index else ""
+            print(f"  {k}: {s['points']} points at {np.round(s['centroid'], 3).tolist()}{mark}")
+    return 0
+
+
+def _esf(args: argparse.Namespace) -> int:
+    cloud = read_cloud(args.cloud).finite()
+    start = time.perf_counter()
+    values = esf(cloud.points, EsfSettings(seed=args.seed))
+    ms = (time.perf_counter() - start) * 1000
+    if args.json:
+        print(json.dumps({"esf": values.tolist(), "points": len(cloud), "ms": ms}))
+    else:
+        print(" ".join(f"{v:.6g}" for v in values))
+        print(f"{len(cloud)} points, {ms:.1f} ms", file=sys.stderr)
+    return 0
+
+
+def _eval_segmentation(args: argparse.Namespace) -> int:
+    files = sorted(Path(args.clouds).glob("*.pcd"))
+    scores, clouds = [], 0
+    for path in files:
+        cloud = read_cloud(path)
+        if cloud.labels is None:
+            continue  # not a labelled cloud
+        clouds += 1
+        scores += object_iou(cloud.labels.astype(np.int64), segment(cloud).labels)
+    if clouds == 0:
+        raise ValueError(f"{args.clouds}: no PCD clouds with a 'label' field")
+    result = {"clouds": clouds, "objects": len(scores), "mean_object_iou": float(np.mean(scores))}
+    _emit(result, args.json)
+    return 0
+
+
+def _eval_objects(args: argparse.Namespace) -> int:
+    if args.meshes and (args.train_meshes or args.test_meshes):
+        raise ValueError("give either --meshes or --train-meshes with --test-meshes, not both")
+    views = ViewSettings(views=args.views)
+    settings = EsfSettings()
+    describe = lambda folder, seed=0: describe_dataset(  # noqa: E731
+        mesh_dataset(folder),
+        ViewSettings(**{**asdict(views), "seed": seed}),
+        settings,
+        cache=args.cache,
+        workers=args.workers,
+        progress=_progress("views"),
+    )
+    runs = []
+    if args.meshes:
+        data = describe(args.meshes)
+        for seed in range(args.seeds):
+            train, test = split(data, args.split, seed)
+            runs.append(_score(data, train, data, test, seed))
+    elif args.train_meshes and args.test_meshes:
+        train_data = describe(args.train_meshes)
+        test_data = describe(args.test_meshes, seed=10_000)  # other viewpoints as well
+        for seed in range(args.seeds):
+            everything = np.ones(len(train_data.X), bool)
+            runs.append(
+                _score(train_data, everything, test_data, np.ones(len(test_data.X), bool), seed)
+            )
+        data = test_data
+    else:
+        raise ValueError("give --meshes DIR, or --train-meshes A and --test-meshes B")
+    classes = sorted(runs[0][2])
+    result = {
+        "accuracy": float(np.mean([r[0] for r in runs])),
+        "mean_class_accuracy": float(np.mean([r[1] for r in runs])),
+        "per_class": {c: float(np.mean([r[2][c] for r in runs])) for c in classes},
+        "esf_ms": esf_ms(data),
+        "points_per_view": int(np.mean(data.points)),
+    }
+    if len(runs) > 1:
+        spread = np.std([r[1] for r in runs])
+        print(
+            f"mean class accuracy {result['mean_class_accuracy']:.3f} +- {spread:.3f} "
+            f"over {len(runs)} seeds",
+            file=sys.stderr,
+        )
+    if args.plot:
+        confusion_plot(runs[0][3], classes, args.plot)
+    _emit(result, args.json)
+    return 0
+
+
+def split(data: Descriptors, how: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Train and test row masks: `views` halves every mesh's views; `instances` puts about a
+    third of each class's near-duplicate families (whole meshes) on the test side."""
+    rng = np.random.default_rng(seed)
+    if how == "views":
+        test = np.zeros(len(data.X), bool)
+        for m in np.unique(data.mesh):
+            rows = np.flatnonzero(data.mesh == m)
+            test[rng.choice(rows, size=len(rows) // 2, replace=False)] = True
+        return ~test, test
+    families, labels = data.families, data.y
+    test = np.zeros(len(data.X), bool)
+    for label in np.unique(labels):
+        names = np.unique(families[labels == label])
+        if len(names) < 2:
+            continue  # a class with one family cannot be tested on a new instance
+        count = max(1, round(len(names) / 3))
+        test |= np.isin(families, rng.choice(names, size=count, replace=False))
+    return ~test, test
+
+
+def _score(train: Descriptors, train_rows, test: Descriptors, test_rows, seed: int):
+    model = ObjectClassifier(random_state=seed, n_jobs=1)
+    model.fit(train.X[train_rows], train.y[train_rows])
+    truth = test.y[test_rows]
+    guess = model.predict(test.X[test_rows])
+    classes = sorted(set(truth))
+    per_class = {c: float(np.mean(guess[truth == c] == c)) for c in classes}
+    return (
+        float(np.mean(guess == truth)),
+        float(np.mean(list(per_class.values()))),
+        per_class,
+        (truth, guess),
+    )
+
+
+def esf_ms(data: Descriptors, clouds: int = 10) -> float:
+    """Mean ESF time on freshly rendered views of the data set's first mesh."""
+    from perception.meshes import load_mesh, resting_pose
+    from perception.render_views import render_views
+
+    mesh = resting_pose(load_mesh(data.items[0].path))
+    views = [c for c in render_views(mesh, ViewSettings(views=clouds)) if len(c) >= 50]
+    start = time.perf_counter()
+    for cloud in views:
+        esf(cloud.points)
+    return (time.perf_counter() - start) * 1000 / max(len(views), 1)
+
+
+def confusion_plot(pairs, classes: list[str], path: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    truth, guess = pairs
+    index = {c: k for k, c in enumerate(classes)}
+    matrix = np.zeros((len(classes), len(classes)))
+    for t, g in zip(truth, guess, strict=True):
+        if g in index:
+            matrix[index[t], index[g]] += 1
+    matrix /= np.maximum(matrix.sum(axis=1, keepdims=True), 1)
+    fig, ax = plt.subplots(figsize=(1 + 0.6 * len(classes), 1 + 0.6 * len(classes)))
+    ax.imshow(matrix, cmap="Blues", vmin=0, vmax=1)
+    ax.set_xticks(range(len(classes)), classes, rotation=60, ha="right")
+    ax.set_yticks(range(len(classes)), classes)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("true")
+    for i in range(len(classes)):
+        for j in range(len(classes)):
+            if matrix[i, j] >= 0.01:
+                ax.text(j, i, f"{matrix[i, j]:.2f}", ha="center", va="center", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _emit(result: dict, path: str | None) -> None:
+    text = json.dumps(result, indent=2)
+    if path:
+        Path(path).write_text(text + "\n")
+    print(text)
+
+
+def load_depth_frame(path: Path) -> DepthFrame:
+    """The loader hardware.pcd_camera.PcdCamera needs: a cloud file as one organised frame."""
+    cloud = read_cloud(path)
+    shape = (cloud.height, cloud.width, 3)
+    colors = None if cloud.colors is None else cloud.colors.reshape(shape)
+    return DepthFrame(time.monotonic(), cloud.points.reshape(shape), colors)
+
+
+def cloud_of(frame: DepthFrame) -> Cloud:
+    """A depth frame as an organised Cloud."""
+    colors = None if frame.colors is None else frame.colors.reshape(-1, 3)
+    return Cloud(frame.points.reshape(-1, 3), colors, width=frame.width, height=frame.height)
+
+
+# the built-in objects on the simulated table: (class, instance, x forward, y left, yaw, rgb)
+TABLE_LAYOUT = (
+    ("mug", 0, 0.75, 0.0, 30.0, (200, 40, 40)),
+    ("bottle", 0, 0.8, 0.35, 0.0, (40, 140, 60)),
+    ("bowl", 0, 0.75, -0.35, 0.0, (230, 220, 200)),
+    ("banana", 0, 0.65, 0.6, 60.0, (230, 200, 40)),
+    ("box", 0, 0.8, -0.7, 20.0, (120, 80, 160)),
+)
+
+
+def make_table_scene(samples: int = 40_000, seed: int = 0) -> TableScene:
+    """The simulated table with built-in objects for the demo and tests."""
+    rng = np.random.default_rng(seed)
+    objects = tuple(
+        TableObject(kind, sample_surface(make_object(kind, i), samples, rng), x, y, yaw, rgb)
+        for kind, i, x, y, yaw, rgb in TABLE_LAYOUT
+    )
+    return TableScene(objects)

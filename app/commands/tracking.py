@@ -1,0 +1,62 @@
+"""`eva eval tracking` (OTB-style sequences) and `eva bench pipeline` (the real-time loop)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from app.cli import Commands, add_common
+from app.tracking_eval import evaluate, plot
+from perception.multi_tracker import TRACKERS
+
+
+def register(cli: Commands) -> None:
+    tracking = cli.eval.add_parser("tracking", help="face following on an OTB-style sequence")
+    tracking.add_argument(
+        "--sequence",
+        required=True,
+        metavar="DIR",
+        help="folder with img/*.jpg and groundtruth_rect.txt",
+    )
+    tracking.add_argument(
+        "--tracker", choices=(*TRACKERS, "all"), default="all", help="which tracker (default all)"
+    )
+    tracking.add_argument("--json", metavar="OUT", help="write the scores as JSON")
+    tracking.add_argument("--plot", metavar="OUT.png", help="plot x and y over time")
+    add_common(tracking)
+    tracking.set_defaults(handler=_eval_tracking)
+
+    pipeline = cli.bench.add_parser("pipeline", help="the follow loop at 30 Hz in real time")
+    pipeline.add_argument("--seconds", type=float, default=60.0, help="length of the run (60)")
+    pipeline.add_argument("--json", metavar="OUT", help="write the figures as JSON")
+    add_common(pipeline)
+    pipeline.set_defaults(handler=_bench_pipeline)
+
+
+def _eval_tracking(args: argparse.Namespace) -> int:
+    kinds = list(TRACKERS) if args.tracker == "all" else [args.tracker]
+    sequence, scores, runs = evaluate(args.sequence, kinds)
+    report = {"trackers": {kind: score.as_dict() for kind, score in scores.items()}}
+    for kind, score in scores.items():
+        print(
+            f"{kind:9s} success_rate {score.success_rate:.3f}  fppf {score.fppf:.3f}  "
+            f"centre error {score.center_error_px:.1f} px  {score.ms_per_frame:.1f} ms/frame"
+        )
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+    if args.plot:
+        plot(sequence, runs, args.plot)
+    return 0
+
+
+def _bench_pipeline(args: argparse.Namespace) -> int:
+    from app.capture import measure_pipeline
+
+    if args.seconds <= 0:
+        raise ValueError(f"--seconds must be > 0, got {args.seconds}")
+    figures = measure_pipeline(seconds=args.seconds)
+    print(json.dumps(figures, indent=2))
+    if args.json:
+        Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
+    return 0
