@@ -27,13 +27,27 @@ class CameraConfig:
 
 @dataclass
 class HeadConfig:
-    kind: str = "fixed"  # "fixed" (camera without servos) or "sim"; Dynamixel: issue 4
+    kind: str = "fixed"  # "fixed" (camera without servos), "dynamixel" or "sim"
     pan_min: float = -90.0
     pan_max: float = 90.0
     tilt_min: float = -30.0
     tilt_max: float = 30.0
-    max_speed_dps: float = 300.0
+    max_speed_dps: float = 300.0  # the simulated servos
     max_accel_dps2: float = 1500.0
+    # Dynamixel bus; head angle a is servo angle direction * a + zero_offset_deg.
+    port: str = "/dev/ttyUSB0"
+    baud: int = 1000000
+    protocol: float = 1.0  # 1.0: AX-12A/AX-18A, 2.0: XL430/XM430
+    speed_dps: float = 120.0
+    retries: int = 3
+    pan_id: int = 1
+    pan_model: str = "AX-12A"
+    pan_direction: int = 1
+    pan_zero_offset_deg: float = 0.0
+    tilt_id: int = 2
+    tilt_model: str = "AX-12A"
+    tilt_direction: int = 1
+    tilt_zero_offset_deg: float = 0.0
 
 
 @dataclass
@@ -54,6 +68,8 @@ class DetectorConfig:
 
 @dataclass
 class FollowConfig:
+    tracker: str = "kalman"  # "kalman", "lk" or "particle"
+    confirm_hits: int = 3  # detections before a new face may become the followed one
     full_scan_every: int = 15
     scan_after_s: float = 1.0
     scan_hold_s: float = 3.0
@@ -88,7 +104,11 @@ class Config:
 
 
 CHOICES = {
-    ("head", "kind"): ("fixed", "sim"),
+    ("head", "kind"): ("fixed", "dynamixel", "sim"),
+    ("head", "protocol"): (1.0, 2.0),
+    ("head", "pan_direction"): (1, -1),
+    ("head", "tilt_direction"): (1, -1),
+    ("follow", "tracker"): ("kalman", "lk", "particle"),
     ("speaker", "kind"): ("auto", "espeak", "transcript"),
     ("sim", "scenario"): ("walk", "poster"),
 }

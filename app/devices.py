@@ -6,6 +6,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from app.config import Config
+from hardware.dynamixel import DynamixelHead, JointConfig
 from hardware.fixed_head import FixedHead
 from hardware.frame_feed import FrameFeed
 from hardware.opencv_camera import OpenCVCamera
@@ -58,8 +59,35 @@ def build_detector(config: Config) -> FaceDetector:
     )
 
 
-def build_follow_settings(config: Config) -> FollowSettings:
-    return FollowSettings(**dataclasses.asdict(config.follow))
+def build_follow_settings(config: Config, live: bool = False) -> FollowSettings:
+    """`live`: scan the whole frame in a worker thread so no camera frame waits for it
+    (never in the lockstep simulation, whose seed must give the same session)."""
+    return FollowSettings(**dataclasses.asdict(config.follow), background_scan=live)
+
+
+def build_head(config: Config):
+    """The real head the configuration names: servos on a Dynamixel bus, or none."""
+    h = config.head
+    if h.kind != "dynamixel":
+        return FixedHead(limits_of(config))
+    return DynamixelHead(
+        h.port,
+        pan=JointConfig(
+            h.pan_id, h.pan_model, h.pan_min, h.pan_max, h.pan_direction, h.pan_zero_offset_deg
+        ),
+        tilt=JointConfig(
+            h.tilt_id,
+            h.tilt_model,
+            h.tilt_min,
+            h.tilt_max,
+            h.tilt_direction,
+            h.tilt_zero_offset_deg,
+        ),
+        baud=h.baud,
+        protocol=h.protocol,
+        speed_dps=h.speed_dps,
+        retries=h.retries,
+    )
 
 
 def build(config: Config, simulated: bool) -> Build:
@@ -69,7 +97,6 @@ def build(config: Config, simulated: bool) -> Build:
         config.speaker.kind, **(voice if config.speaker.kind != "transcript" else {})
     )
     detector = build_detector(config)
-    follow = build_follow_settings(config)
     fov = (config.camera.fov_deg[0], config.camera.fov_deg[1])
     if simulated or config.head.kind == "sim":
         head = SimulatedHead(
@@ -87,10 +114,12 @@ def build(config: Config, simulated: bool) -> Build:
             seed=config.sim.seed,
         )
         clock = SimClock(world, 1.0 / config.sim.fps)
+        follow = build_follow_settings(config)
         robot = Robot(camera, head, speaker, FrameFeed(lockstep=True), detector, follow, clock)
         return Build(robot, world)
     camera = OpenCVCamera(
         config.camera.source, width=config.camera.width, height=config.camera.height, fov_deg=fov
     )
-    head = FixedHead(limits_of(config))
-    return Build(Robot(camera, head, speaker, FrameFeed(lockstep=False), detector, follow), None)
+    follow = build_follow_settings(config, live=True)
+    robot = Robot(camera, build_head(config), speaker, FrameFeed(lockstep=False), detector, follow)
+    return Build(robot, None)

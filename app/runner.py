@@ -69,7 +69,10 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
             robot, built.world, english(), schedule, fps=config.sim.fps, paced=paced, **common
         )
     else:
-        session = LiveSession(robot, english(), schedule, **common)
+        # A video file or image folder is read as fast as asked: play it at its frame rate.
+        recorded = not config.camera.source.isdigit()
+        period = 1.0 / config.sim.fps if recorded else 0.0
+        session = LiveSession(robot, english(), schedule, period_s=period, **common)
     started = time.perf_counter()
     try:
         chart = session.run()

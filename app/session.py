@@ -11,16 +11,15 @@ from __future__ import annotations
 
 import itertools
 import logging
-import threading
 import time
 from dataclasses import dataclass, field
 
+from app.capture import CaptureThread, PipelineMeter
 from app.overlay import VideoSink, annotate
 from app.recording import Recorder, truth_dict
 from app.report import FollowMeter
 from app.status import StatusBoard
-from hardware.frame_feed import FrameFeed
-from hardware.protocols import DeviceError, Frame
+from hardware.protocols import Frame, HeadPose
 from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
 from states.chart import EvaChart
@@ -220,48 +219,52 @@ class SimulatedSession(LockstepSession):
 class LiveSession(Session):
     """Real devices: a capture thread keeps the newest frame; commands on the wall clock."""
 
+    def __init__(self, robot: Robot, language, schedule, period_s: float = 0.0, **kwargs):
+        """`period_s` paces a camera that would otherwise deliver as fast as it is read
+        (a video file or an image folder) at the rate it was recorded."""
+        super().__init__(robot, language, schedule, **kwargs)
+        self.period_s = period_s
+        self.meter = PipelineMeter()
+        self._last_pose = None
+
+    def _on_follow_step(self, step: FollowStep) -> None:
+        super()._on_follow_step(step)
+        self.meter.tracked(step.frame_index)
+        self._last_pose = step.pose
+
     def run(self) -> EvaChart:
         t0 = time.monotonic()
         self.chart = chart = EvaChart(self.robot)
-        stop = threading.Event()
-        capture = threading.Thread(target=self._capture, args=(stop,), daemon=True)
+        capture = CaptureThread(self._read, self.robot.frames, self.meter, self.period_s)
         if not chart.is_terminated:
             capture.start()
         try:
             while not chart.is_terminated:
                 self._deliver_due(time.monotonic() - t0)
+                if capture.error is not None and not chart.is_terminated:
+                    self.deliver(time.monotonic() - t0, TimedCommand(None, "goodbye", 0))
                 time.sleep(0.01)
         except KeyboardInterrupt:
             if not chart.is_terminated:
                 self.deliver(time.monotonic() - t0, TimedCommand(None, "goodbye", 0))
         finally:
-            stop.set()
-            if capture.is_alive():
-                capture.join(timeout=2.0)
+            capture.stop()
             if self.recorder is not None:
                 self.recorder.close(time.monotonic() - t0)
             self._close_status()
+            log.info("pipeline: %s", self.meter.stats().as_dict())
         return chart
 
-    def _capture(self, stop: threading.Event) -> None:
-        camera = self.robot.camera
-        while not stop.is_set():
-            try:
-                frame = camera.read()
-            except DeviceError as err:
-                log.warning("%s", err)
-                return
-            if self.recorder is not None:
-                frame = self.recorder.frame(frame)
-            if self.status is not None:
-                # No head pose here: on a servo bus it is a round trip; steps bring it.
-                self.status.frame(frame, self.chart.state_id)
-            self.robot.frames.publish(frame)
-            state = self.chart.state_id
-            self._record(frame, state)
-            if self.recorder is not None:
-                self.recorder.frame_event(frame, self.robot.head.position(), state, [])
-
-
-def new_feed(simulated: bool) -> FrameFeed:
-    return FrameFeed(lockstep=simulated)
+    def _read(self) -> Frame:
+        """One camera frame, recorded and shown before the capture thread publishes it."""
+        frame = self.robot.camera.read()
+        if self.recorder is not None:
+            frame = self.recorder.frame(frame)
+        state = self.chart.state_id
+        # No head read here: on a servo bus it is a round trip; follow steps bring the pose.
+        if self.status is not None:
+            self.status.frame(frame, state)
+        self._record(frame, state)
+        if self.recorder is not None:
+            self.recorder.frame_event(frame, self._last_pose or HeadPose(0.0, 0.0), state, [])
+        return frame

@@ -129,7 +129,9 @@ class MultiTracker:
                     cost[r, c] = d2
         rows, cols = linear_sum_assignment(cost)
         return {
-            ids[r]: detections[c] for r, c in zip(rows, cols, strict=True) if cost[r, c] < _FORBIDDEN
+            ids[r]: detections[c]
+            for r, c in zip(rows, cols, strict=True)
+            if cost[r, c] < _FORBIDDEN
         }
 
     def _name_new(self, tracks: list[Track], image: np.ndarray | None) -> None:

@@ -23,15 +23,25 @@ BINS = (8, 8, 4)
 RANGES = [0, 180, 0, 256, 0, 256]
 
 
-def histogram(hsv: np.ndarray, box: Box) -> np.ndarray | None:
-    """Normalised HSV histogram inside box, or None when the box lies off the image."""
+def counts(hsv: np.ndarray, box: Box) -> np.ndarray | None:
+    """HSV histogram (pixel counts) inside box, or None when the box lies off the image."""
     h, w = hsv.shape[:2]
     x1, y1 = max(int(box.x1), 0), max(int(box.y1), 0)
     x2, y2 = min(int(box.x2), w), min(int(box.y2), h)
     if x2 - x1 < 2 or y2 - y1 < 2:
         return None
-    hist = cv2.calcHist([hsv[y1:y2, x1:x2]], [0, 1, 2], None, BINS, RANGES)
-    return cv2.normalize(hist, hist, 1.0, 0.0, cv2.NORM_L1)
+    return cv2.calcHist([hsv[y1:y2, x1:x2]], [0, 1, 2], None, BINS, RANGES)
+
+
+def normalised(hist: np.ndarray) -> np.ndarray:
+    total = float(hist.sum())
+    return hist / total if total > 0 else hist
+
+
+def histogram(hsv: np.ndarray, box: Box) -> np.ndarray | None:
+    """Normalised HSV histogram inside box, or None when the box lies off the image."""
+    hist = counts(hsv, box)
+    return normalised(hist) if hist is not None else None
 
 
 def bhattacharyya(p: np.ndarray, q: np.ndarray) -> float:
@@ -45,18 +55,26 @@ class ParticleTracker(BoxTracker):
     def __init__(
         self,
         *args,
+        bridge_r_scale: float = 1.0,
         particles: int = 200,
         position_sigma: float = 0.08,
         scale_sigma: float = 0.03,
         sharpness: float = 20.0,
-        min_similarity: float = 0.6,
+        min_similarity: float = 0.5,
         learning_rate: float = 0.1,
         seed: int = 0,
+        hair_margin: float = 0.3,
+        ring_grow: float = 1.6,
+        ring_weight: float = 0.5,
         **kwargs,
     ):
         """Sigmas are per frame, as fractions of the box width; `sharpness` is lambda in
-        the weight exp(-lambda (1 - BC)); below `min_similarity` the filter reports nothing."""
-        super().__init__(*args, **kwargs)
+        the weight exp(-lambda (1 - BC)); below `min_similarity` the filter reports nothing.
+        `hair_margin`: the colour model covers the face box extended up by this fraction of
+        its height, because hair still shows when the person turns away. `ring_weight`:
+        how much resemblance of the ring around the box (grown `ring_grow` times) to the
+        face lowers a particle's score, so boxes centre on the head, not inside it."""
+        super().__init__(*args, bridge_r_scale=bridge_r_scale, **kwargs)
         self.particles = particles
         self.position_sigma = position_sigma
         self.scale_sigma = scale_sigma
@@ -64,6 +82,9 @@ class ParticleTracker(BoxTracker):
         self.min_similarity = min_similarity
         self.learning_rate = learning_rate
         self.seed = seed
+        self.hair_margin = hair_margin
+        self.ring_grow = ring_grow
+        self.ring_weight = ring_weight
         self._rng = np.random.default_rng(seed)
         self._reference: np.ndarray | None = None
         self._states: np.ndarray | None = None  # particles x (cx, cy, width)
@@ -77,7 +98,7 @@ class ParticleTracker(BoxTracker):
     def _learn(self, image: np.ndarray | None, box: Box) -> None:
         if image is None:
             return
-        hist = histogram(cv2.cvtColor(image, cv2.COLOR_BGR2HSV), box)
+        hist = histogram(cv2.cvtColor(image, cv2.COLOR_BGR2HSV), self._model_region(box))
         if hist is None:
             return
         if self._reference is None:
@@ -101,30 +122,44 @@ class ParticleTracker(BoxTracker):
         mean = weights @ states
         self._states = states[self._resample(weights)]
         box = self._box_of(mean)
-        hist = histogram(hsv, box)
+        hist = histogram(hsv, self._model_region(box))
         self.similarity_ = bhattacharyya(hist, self._reference) if hist is not None else 0.0
         return box if self.similarity_ >= self.min_similarity else None
 
     def _diffuse(self, states: np.ndarray, predicted: Box) -> np.ndarray:
-        """Move the particles with the filter's predicted motion plus random-walk noise."""
-        cx, cy = predicted.center
-        mean = states.mean(axis=0)
-        drift = np.array([cx - mean[0], cy - mean[1], 0.0])
+        """Random-walk the particles, scaled to the face's size.
+
+        No drift by the filter's velocity: when the detector loses a face it is
+        usually turning, not moving on, and extrapolating carried the cloud off it.
+        """
         width = max(predicted.width, 1.0)
         noise = self._rng.normal(0.0, 1.0, states.shape) * [
             self.position_sigma * width,
             self.position_sigma * width * self._aspect,
             self.scale_sigma * width,
         ]
-        moved = states + drift + noise
+        moved = states + noise
         moved[:, 2] = np.maximum(moved[:, 2], 4.0)
         return moved
 
+    def _model_region(self, box: Box) -> Box:
+        return Box(box.x1, box.y1 - self.hair_margin * box.height, box.x2, box.y2)
+
     def _likelihood(self, hsv: np.ndarray, box: Box) -> float:
-        hist = histogram(hsv, box)
-        if hist is None:
+        """exp(-lambda (1 - score)), score = BC(box) - ring_weight BC(ring around the box).
+
+        A box inside a large patch of the face's colours matches as well as one on the
+        head; the ring term prefers the one whose surroundings differ.
+        """
+        region = self._model_region(box)
+        inner = counts(hsv, region)
+        if inner is None:
             return 0.0
-        return float(np.exp(-self.sharpness * (1.0 - bhattacharyya(hist, self._reference))))
+        score = bhattacharyya(normalised(inner), self._reference)
+        if self.ring_weight:
+            ring = np.maximum(counts(hsv, region.scaled(self.ring_grow)) - inner, 0.0)
+            score -= self.ring_weight * bhattacharyya(normalised(ring), self._reference)
+        return float(np.exp(-self.sharpness * (1.0 - score)))
 
     def _resample(self, weights: np.ndarray) -> np.ndarray:
         """Systematic resampling: indices of the particles that survive, by weight."""

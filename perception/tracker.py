@@ -55,9 +55,7 @@ class FaceConfirmer:
     k_min that misses is dropped. A face counts as true while k >= k_min.
     """
 
-    def __init__(
-        self, overlap: float = 0.5, size_tol: float = 0.2, k_min: int = 3, k_max: int = 6
-    ):
+    def __init__(self, overlap: float = 0.5, size_tol: float = 0.2, k_min: int = 3, k_max: int = 6):
         self.overlap = overlap
         self.size_tol = size_tol
         self.k_min = k_min

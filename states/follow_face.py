@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
 import cv2
@@ -16,8 +17,9 @@ from hardware.frame_feed import Subscription
 from hardware.protocols import Frame, HeadPose, PanTiltHead
 from perception.face_detector import FaceDetector
 from perception.geometry import Detection
-from perception.tracker import BoxTracker, Track
-from states.head_control import CameraGeometry, HeadController, SearchScan
+from perception.multi_tracker import MultiTracker, NameOf
+from perception.tracker import Track
+from states.head_control import CameraGeometry, GoalSender, HeadController, SearchScan
 
 
 @dataclass(frozen=True)
@@ -25,6 +27,12 @@ class FollowSettings:
     """Tuning of the follow loop; defaults suit a 30 Hz camera on a servo head."""
 
     full_scan_every: int = 15  # frames between whole-frame scans while a face is tracked
+    tracker: str = "kalman"  # kalman, lk or particle (perception.multi_tracker.TRACKERS)
+    confirm_hits: int = 3  # detections before a new face may become the followed one
+    # Live cameras: run the whole-frame scan in a worker thread, so the frames it takes
+    # (50 ms here) are not lost; its faces join a later frame. Off in the lockstep
+    # simulated world, where a seed must give the same session every time.
+    background_scan: bool = False
     scan_after_s: float = 1.0  # no face for this long starts the search scan
     search_grow: float = 2.2  # search region around the prediction, in box sizes
     scan_hold_s: float = 3.0  # look where the face went this long before sweeping
@@ -47,6 +55,7 @@ class FollowStep:
     track: Track | None
     goal: HeadPose | None
     scanning: bool
+    tracks: tuple[Track, ...] = ()  # every face tracked on this frame, the followed one too
 
 
 class FollowFace:
@@ -60,16 +69,28 @@ class FollowFace:
         frames: Subscription,
         settings: FollowSettings | None = None,
         on_step: Callable[[FollowStep], None] | None = None,
-        tracker: BoxTracker | None = None,
+        tracker: MultiTracker | None = None,
+        name_of: NameOf | None = None,
+        target_name: str | None = None,
+        goals: GoalSender | None = None,
     ):
+        """`name_of(track_id, image, box)` names a face (or None); with `target_name`
+        the person of that name is followed, else the largest face. `goals`: a started
+        GoalSender that talks to the head at its own rate (live heads); without it
+        each goal is sent from the frame loop."""
         self.head = head
         self.geometry = geometry
         self.detector = detector
         self.frames = frames
         self.settings = settings = settings or FollowSettings()
         self.on_step = on_step
-        self.tracker = tracker or BoxTracker(
-            q=(settings.q_position, settings.q_velocity), r=settings.r
+        self.goals = goals
+        self.tracker = tracker or MultiTracker(
+            settings.tracker,
+            {"q": (settings.q_position, settings.q_velocity), "r": settings.r},
+            confirm_hits=settings.confirm_hits,
+            name_of=name_of,
+            target_name=target_name,
         )
         self.controller = HeadController(geometry, head.limits)
         self.scan = SearchScan(head.limits, hold_s=settings.scan_hold_s)
@@ -79,6 +100,9 @@ class FollowFace:
         self._last_direction = 1.0
         self._prev_pose: HeadPose | None = None
         self._count = 0
+        self._pool: ThreadPoolExecutor | None = None
+        self._scan: Future | None = None
+        self._scanner: FaceDetector | None = None
 
     def run(self, cancelled: threading.Event) -> None:
         try:
@@ -88,14 +112,17 @@ class FollowFace:
                     self.on_step(step)
         finally:
             self.frames.close()
+            if self._pool is not None:
+                self._pool.shutdown(wait=False, cancel_futures=True)
 
     def step(self, frame: Frame) -> FollowStep:
+        """One frame; a head that stops answering raises DeviceError (the chart reports it)."""
         pose = self.head.position()
         if self._last_seen_t is None:
             self._last_seen_t, self._last_seen_pose = frame.t, pose
         self._compensate_turn(pose)
         detections = self._detect(frame)
-        track = self.tracker.step(frame.t, detections)
+        track = self.tracker.step(frame.t, detections, frame.image)
         goal = None
         if track is not None:
             self._scanning = False
@@ -108,30 +135,63 @@ class FollowFace:
                 self._scanning = True
             goal = self.scan.goal(frame.t)
         if goal is not None:
-            self.head.move_to(goal)
+            if self.goals is not None:
+                self.goals.submit(goal)
+            else:
+                self.head.move_to(goal)
         self._count += 1
         return FollowStep(
-            frame.index, frame.t, pose, tuple(detections), track, goal, self._scanning
+            frame.index,
+            frame.t,
+            pose,
+            tuple(detections),
+            track,
+            goal,
+            self._scanning,
+            tuple(self.tracker.tracks_),
         )
 
     def _compensate_turn(self, pose: HeadPose) -> None:
         """The head's own turn moves the face in the image; shift the prediction to match."""
         prev, self._prev_pose = self._prev_pose, pose
         region = self.tracker.search_region(1.0)
-        if prev is None or region is None:
+        if prev is None or region is None or prev == pose:
             return
         u, v = region.center
         dx, dy = self.geometry.shift_for_turn(u, v, pose.pan - prev.pan, pose.tilt - prev.tilt)
         self.tracker.shift(dx, dy)
 
     def _detect(self, frame: Frame) -> list[Detection]:
+        """Regions around every predicted face each frame; the whole (reduced) frame every
+        k-th frame, so new faces are found without a full scan making the camera wait."""
         gray = cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY)
-        region = self.tracker.search_region(self.settings.search_grow)
+        regions = self.tracker.search_regions(self.settings.search_grow)
         periodic = self._count % self.settings.full_scan_every == 0
-        if region is None or periodic:
-            return self.detector.detect(gray)
-        found = self.detector.detect(gray, [region])
-        return found or self.detector.detect(gray)
+        if not regions:
+            return self.detector.detect(gray)  # nothing followed: nothing else to do
+        if not self.settings.background_scan:
+            return self.detector.detect(gray) if periodic else self.detector.detect(gray, regions)
+        found = self.detector.detect(gray, regions)
+        return found + self._background_scan(gray, periodic, found)
+
+    def _background_scan(self, gray, periodic: bool, found: list[Detection]) -> list[Detection]:
+        """Faces of the last finished whole-frame scan that the regions did not find; starts
+        the next scan every k-th frame."""
+        new: list[Detection] = []
+        if self._scan is not None and self._scan.done():
+            new = [d for d in self._scan.result() if all(d.box.iou(f.box) < 0.3 for f in found)]
+            self._scan = None
+        if periodic and self._scan is None:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(1, thread_name_prefix="full-scan")
+                # A cascade classifier must not run in two threads at once: the worker
+                # has its own.
+                d = self.detector
+                self._scanner = FaceDetector(
+                    d.cascade, d.scale_factor, d.min_neighbors, d.min_size, d.full_frame_scale
+                )
+            self._scan = self._pool.submit(self._scanner.detect, gray)
+        return new
 
     def _remember(self, t: float, pose: HeadPose, track: Track) -> None:
         """Where the face was last seen, in head angles, so the scan starts there."""

@@ -8,9 +8,12 @@ the left and tilt positive up, so a face left of / above the centre raises pan /
 from __future__ import annotations
 
 import math
+import threading
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
-from hardware.protocols import HeadPose, JointLimits
+from hardware.protocols import DeviceError, HeadPose, JointLimits, PanTiltHead
 
 
 @dataclass(frozen=True)
@@ -134,3 +137,66 @@ class SearchScan:
         along = phase if phase <= span else 2 * span - phase
         pan = lo + along if self._direction > 0 else hi - along
         return self.limits.clamp(HeadPose(pan, self.tilt))
+
+
+class GoalSender:
+    """Sends the newest goal to the head at its own fixed rate; each replaces the previous one.
+
+    The follow loop runs at the camera's pace and only `submit`s; this thread talks
+    to the servos, so a slow bus never holds up a frame. A DeviceError on the bus
+    is kept and raised by the next `submit`, so the activity still reports it.
+    """
+
+    def __init__(self, head: PanTiltHead, rate_hz: float = 100.0):
+        if rate_hz <= 0:
+            raise ValueError(f"goal rate must be > 0 Hz, got {rate_hz}")
+        self.head = head
+        self.rate_hz = rate_hz
+        self.sent = 0
+        self.error_: DeviceError | None = None
+        self._goal: HeadPose | None = None
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="head-goals", daemon=True)
+        self._on_sent: Callable[[HeadPose], None] | None = None
+
+    def start(self, on_sent: Callable[[HeadPose], None] | None = None) -> None:
+        self._on_sent = on_sent
+        self._thread.start()
+
+    def stop(self) -> None:
+        self._stop.set()
+        with self._cond:
+            self._cond.notify_all()
+        self._thread.join(timeout=1.0)
+
+    def submit(self, goal: HeadPose) -> None:
+        """Replace the pending goal (a goal not yet sent is dropped: it is out of date)."""
+        if self.error_ is not None:
+            error, self.error_ = self.error_, None
+            raise error
+        with self._cond:
+            self._goal = goal
+            self._cond.notify_all()
+
+    def _run(self) -> None:
+        period = 1.0 / self.rate_hz
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            with self._cond:
+                while self._goal is None and not self._stop.is_set():
+                    self._cond.wait(period)
+                goal, self._goal = self._goal, None
+            if goal is None:
+                continue
+            try:
+                self.head.move_to(goal)
+            except DeviceError as err:
+                self.error_ = err
+            else:
+                self.sent += 1
+                if self._on_sent is not None:
+                    self._on_sent(goal)
+            # Fixed rate: at most one goal per period, however often goals arrive.
+            next_t = max(next_t + period, time.monotonic())
+            self._stop.wait(max(next_t - time.monotonic(), 0.0))

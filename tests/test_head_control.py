@@ -1,9 +1,11 @@
 """Pixel error to pan/tilt goals: sign conventions, dead band, limits, and the search scan."""
 
+import time
+
 import pytest
 
-from hardware.protocols import HeadPose, JointLimits
-from states.head_control import CameraGeometry, HeadController, SearchScan
+from hardware.protocols import DeviceError, HeadPose, JointLimits
+from states.head_control import CameraGeometry, GoalSender, HeadController, SearchScan
 
 GEOMETRY = CameraGeometry(640, 480, (58.0, 45.0))
 LIMITS = JointLimits(-90, 90, -30, 30)
@@ -80,3 +82,46 @@ def test_scan_sweeps_the_way_the_face_went_first():
     assert scan.goal(2.0).pan == pytest.approx(-45)
     scan.start(0.0, HeadPose(0, 0), direction=+1)
     assert scan.goal(2.0).pan == pytest.approx(45)
+
+
+class _RecordingHead:
+    """A head that records goals (and can fail), standing in for a slow servo bus."""
+
+    name = "recording head"
+    limits = LIMITS
+
+    def __init__(self, delay_s=0.0):
+        self.goals = []
+        self.delay_s = delay_s
+        self.fail = False
+
+    def move_to(self, goal):
+        if self.fail:
+            raise DeviceError(self.name, "no status packet")
+        time.sleep(self.delay_s)
+        self.goals.append(goal)
+
+
+def test_goal_sender_sends_only_the_newest_goal_at_its_fixed_rate():
+    head = _RecordingHead(delay_s=0.02)
+    sender = GoalSender(head, rate_hz=20.0)
+    sender.start()
+    for i in range(40):  # goals arrive far faster than the bus takes them
+        sender.submit(HeadPose(float(i), 0.0))
+        time.sleep(0.002)
+    time.sleep(0.2)
+    sender.stop()
+    assert head.goals[-1] == HeadPose(39.0, 0.0)  # the last goal always goes out
+    assert len(head.goals) < 10  # stale goals were replaced, not queued
+
+
+def test_goal_sender_reports_a_bus_error_on_the_next_submit():
+    head = _RecordingHead()
+    sender = GoalSender(head, rate_hz=100.0)
+    sender.start()
+    head.fail = True
+    sender.submit(HeadPose(1.0, 0.0))
+    time.sleep(0.1)
+    with pytest.raises(DeviceError, match="no status packet"):
+        sender.submit(HeadPose(2.0, 0.0))
+    sender.stop()

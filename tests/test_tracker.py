@@ -1,7 +1,9 @@
 """The followed-face tracker: which detection corrects it, and when the face counts as lost."""
 
+import pytest
+
 from perception.geometry import Box, Detection
-from perception.tracker import BoxTracker
+from perception.tracker import BoxTracker, FaceConfirmer, chi2_gate
 
 
 def det(x, y, size=50):
@@ -16,7 +18,7 @@ def test_starts_on_the_largest_face():
 
 
 def test_far_detection_does_not_correct_the_track():
-    tracker = BoxTracker(gate=1.0)
+    tracker = BoxTracker()
     tracker.step(0.0, [det(100, 100)])
     track = tracker.step(0.04, [det(400, 300)])  # another face across the image
     assert not track.detected
@@ -54,3 +56,44 @@ def test_search_region_surrounds_prediction():
     tracker.step(0.0, [det(100, 100, 40)])
     region = tracker.search_region(2.0)
     assert region.width == 80 and region.center == (120, 120)
+
+
+def test_gate_is_the_chi_square_quantile_of_four_degrees_of_freedom():
+    assert chi2_gate(0.99) == pytest.approx(13.2767, abs=1e-3)
+    with pytest.raises(ValueError, match="gate probability"):
+        chi2_gate(1.5)
+
+
+def test_a_persistent_false_face_does_not_drag_a_tracked_face():
+    """The thesis's failure: ~50 frames of a poster face next to the person."""
+    tracker = BoxTracker(q=(4.0, 2500.0))
+    for i in range(50):
+        track = tracker.step(i * 0.04, [det(100, 100), det(180, 100)])
+        assert track.detected and abs(track.box.x1 - 100) < 3
+
+
+def test_a_confirmed_face_outside_the_gate_takes_over_a_track_that_lost_its_face():
+    tracker = BoxTracker(reacquire_after_s=0.2, max_missing_s=5.0)
+    tracker.step(0.0, [det(100, 100)])
+    t, track = 0.0, None
+    for i in range(1, 12):  # the face jumped (e.g. the camera was knocked) and stays there
+        t = i * 0.04
+        track = tracker.step(t, [det(400, 300)])
+    assert track.detected and abs(track.box.x1 - 400) < 5
+
+
+def test_an_unconfirmed_single_detection_never_takes_over():
+    tracker = BoxTracker(reacquire_after_s=0.0, max_missing_s=5.0)
+    tracker.step(0.0, [det(100, 100)])
+    for i in range(1, 12):  # a false positive flickering at a new place every frame
+        track = tracker.step(i * 0.04, [det(300 + 40 * (i % 2), 300 - 60 * (i % 3))])
+        assert abs(track.box.x1 - 100) < 1
+
+
+def test_confirmer_needs_k_min_consecutive_matches_and_forgets_misses():
+    confirmer = FaceConfirmer(k_min=3)
+    face = [det(50, 50)]
+    assert confirmer.update(face) == []
+    assert confirmer.update(face) == []
+    assert confirmer.update(face) == face
+    assert confirmer.update([det(50, 50, 90)]) == []  # too different a size: a new candidate

@@ -6,7 +6,9 @@ import argparse
 import time
 
 from app.cli import EXIT_FAILED, Commands, add_common
-from hardware.dynamixel import MODELS, DynamixelHead, JointConfig
+from app.config import load_config, set_value
+from app.devices import build_head
+from hardware.dynamixel import MODELS, DynamixelHead
 from hardware.protocols import DeviceError, HeadPose
 
 
@@ -24,24 +26,34 @@ def register(cli: Commands) -> None:
 
 
 def _bus_flags(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--port", default="/dev/ttyUSB0", help="serial port (/dev/ttyUSB0)")
-    parser.add_argument("--baud", type=int, default=1_000_000, help="baud rate (1000000)")
-    parser.add_argument("--protocol", type=float, choices=(1.0, 2.0), default=1.0)
-    parser.add_argument("--model", choices=tuple(MODELS), default=None, help="servo model")
-    parser.add_argument("--pan-id", type=int, default=1)
-    parser.add_argument("--tilt-id", type=int, default=2)
+    """Each flag overrides the [head] key of the same name in the configuration."""
+    parser.add_argument("--port", help="serial port (head.port, default /dev/ttyUSB0)")
+    parser.add_argument("--baud", type=int, help="baud rate (head.baud, default 1000000)")
+    parser.add_argument("--protocol", type=float, choices=(1.0, 2.0), help="head.protocol")
+    parser.add_argument("--model", choices=tuple(MODELS), help="servo model of both joints")
+    parser.add_argument("--pan-id", type=int, help="head.pan_id (default 1)")
+    parser.add_argument("--tilt-id", type=int, help="head.tilt_id (default 2)")
     add_common(parser)
 
 
 def head_from(args: argparse.Namespace) -> DynamixelHead:
-    model = args.model or ("AX-12A" if args.protocol == 1.0 else "XL430-W250")
-    return DynamixelHead(
-        args.port,
-        pan=JointConfig(args.pan_id, model, -90.0, 90.0),
-        tilt=JointConfig(args.tilt_id, model, -30.0, 30.0),
-        baud=args.baud,
-        protocol=args.protocol,
-    )
+    config = load_config(args.config)
+    overrides = {
+        "head.kind": "dynamixel",
+        "head.port": args.port,
+        "head.baud": args.baud,
+        "head.protocol": args.protocol,
+        "head.pan_id": args.pan_id,
+        "head.tilt_id": args.tilt_id,
+    }
+    if args.protocol == 2.0 and args.model is None:
+        args.model = "XL430-W250"
+    if args.model is not None:
+        overrides["head.pan_model"] = overrides["head.tilt_model"] = args.model
+    for key, value in overrides.items():
+        if value is not None:
+            set_value(config, key, value)
+    return build_head(config)
 
 
 def _check(args: argparse.Namespace) -> int:

@@ -206,14 +206,14 @@ def _eval_objects(args: argparse.Namespace) -> int:
         data = describe(args.meshes)
         for seed in range(args.seeds):
             train, test = split(data, args.split, seed)
-            runs.append(_score(data, train, data, test, seed))
+            runs.append(score(data, train, data, test, seed))
     elif args.train_meshes and args.test_meshes:
         train_data = describe(args.train_meshes)
         test_data = describe(args.test_meshes, seed=10_000)  # other viewpoints as well
         for seed in range(args.seeds):
             everything = np.ones(len(train_data.X), bool)
             runs.append(
-                _score(train_data, everything, test_data, np.ones(len(test_data.X), bool), seed)
+                score(train_data, everything, test_data, np.ones(len(test_data.X), bool), seed)
             )
         data = test_data
     else:
@@ -223,7 +223,7 @@ def _eval_objects(args: argparse.Namespace) -> int:
         "accuracy": float(np.mean([r[0] for r in runs])),
         "mean_class_accuracy": float(np.mean([r[1] for r in runs])),
         "per_class": {c: float(np.mean([r[2][c] for r in runs])) for c in classes},
-        "esf_ms": esf_ms(data),
+        "esf_ms": esf_ms(data, clouds=min(10, args.views)),
         "points_per_view": int(np.mean(data.points)),
     }
     if len(runs) > 1:
@@ -260,7 +260,7 @@ def split(data: Descriptors, how: str, seed: int) -> tuple[np.ndarray, np.ndarra
     return ~test, test
 
 
-def _score(train: Descriptors, train_rows, test: Descriptors, test_rows, seed: int):
+def score(train: Descriptors, train_rows, test: Descriptors, test_rows, seed: int):
     model = ObjectClassifier(random_state=seed, n_jobs=1)
     model.fit(train.X[train_rows], train.y[train_rows])
     truth = test.y[test_rows]
