@@ -86,6 +86,24 @@ class SimConfig:
 
 
 @dataclass
+class FacesConfig:
+    method: str = "lbph"  # "eigen", "fisher" or "lbph"
+    images_per_person: int = 50  # face crops collected when learning a person
+    min_sharpness: float = 30.0  # variance of the Laplacian below this is too blurred
+    min_face_px: int = 48  # smaller faces carry too little detail
+    vote_decay: float = 0.8  # how fast a tracked face forgets the names it was given
+
+
+@dataclass
+class ObjectsConfig:
+    # "auto" (the simulated table in the simulated world, none on real devices), "none",
+    # "sim", or a .pcd/.ply file or a folder of them
+    depth: str = "auto"
+    model: str = ""  # a model from `eva objects train`; empty: the built-in objects' model
+    frames: int = 3  # depth frames averaged per look
+
+
+@dataclass
 class DashboardConfig:
     host: str = "127.0.0.1"  # any other address needs the token on every request
     port: int = 8080
@@ -100,6 +118,8 @@ class Config:
     detector: DetectorConfig = field(default_factory=DetectorConfig)
     follow: FollowConfig = field(default_factory=FollowConfig)
     sim: SimConfig = field(default_factory=SimConfig)
+    faces: FacesConfig = field(default_factory=FacesConfig)
+    objects: ObjectsConfig = field(default_factory=ObjectsConfig)
     dashboard: DashboardConfig = field(default_factory=DashboardConfig)
 
 
@@ -109,6 +129,7 @@ CHOICES = {
     ("head", "pan_direction"): (1, -1),
     ("head", "tilt_direction"): (1, -1),
     ("follow", "tracker"): ("kalman", "lk", "particle"),
+    ("faces", "method"): ("eigen", "fisher", "lbph"),
     ("speaker", "kind"): ("auto", "espeak", "transcript"),
     ("sim", "scenario"): ("walk", "poster"),
 }

@@ -13,13 +13,18 @@ from app.runner import RunOptions, run_session
 from app.schedule import CommandSchedule
 from speech.command_file import read_commands
 
-# Session seconds; the person starts walking at 4 s and is back in reach by about 25 s.
+# Session seconds; the person starts walking at 4 s, is back in reach by about 25 s and
+# then stands at azimuth 50, in view when the head looks left. The table is below ahead.
 DEMO_SCRIPT = """\
 1.0 hello
 3.0 follow me
 32.0 stop
 34.0 look left
-37.0 goodbye
+35.0 learn person Anna
+42.0 who am i
+44.0 look down
+46.0 what is this
+50.0 goodbye
 """
 
 

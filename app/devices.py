@@ -4,18 +4,26 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 
 from app.config import Config
+from app.paths import data_dir
+from app.tabletop import load_depth_frame, load_object_model, make_table_scene
+from facedb import FaceDB
 from hardware.dynamixel import DynamixelHead, JointConfig
 from hardware.fixed_head import FixedHead
 from hardware.frame_feed import FrameFeed
 from hardware.opencv_camera import OpenCVCamera
+from hardware.pcd_camera import PcdCamera
 from hardware.protocols import JointLimits
 from hardware.sim import SimulatedCamera, SimulatedHead, World, poster_scenario, walk_scenario
+from hardware.sim.depth import SimulatedDepthCamera
 from hardware.speaker import make_speaker
 from perception.face_detector import FaceDetector
 from states.follow_face import FollowSettings
-from states.robot import Robot
+from states.learn_person import LearnSettings
+from states.people import FaceSettings, People
+from states.robot import LazyModel, Robot
 
 SCENARIOS = {"walk": walk_scenario, "poster": poster_scenario}
 
@@ -90,8 +98,42 @@ def build_head(config: Config):
     )
 
 
-def build(config: Config, simulated: bool) -> Build:
-    """The robot for `config`; `simulated` puts camera and head in the simulated world."""
+def add_objects(robot: Robot, config: Config, data: Path, simulated: bool) -> None:
+    """The depth camera and object model for "what is this", when one is configured."""
+    kind = config.objects.depth
+    if kind == "auto":
+        kind = "sim" if simulated else "none"
+    if kind == "none":
+        return
+    if kind == "sim":
+        head = robot.head
+        robot.depth = SimulatedDepthCamera(
+            make_table_scene(), pose=head.position, now=robot.clock.now, seed=config.sim.seed
+        )
+    else:
+        robot.depth = PcdCamera(kind, load_depth_frame)
+    robot.objects = LazyModel(lambda: load_object_model(config.objects.model, data))
+
+
+def build(config: Config, simulated: bool, data: Path | None = None) -> Build:
+    """The robot for `config`; `simulated` puts camera and head in the simulated world;
+    `data` is the data directory (default: app.paths.data_dir())."""
+    built = _build_devices(config, simulated)
+    data = data or data_dir()
+    add_objects(built.robot, config, data, built.world is not None)
+    built.robot.people = People(FaceDB(data), face_settings(config))
+    return built
+
+
+def face_settings(config: Config) -> FaceSettings:
+    f = config.faces
+    learn = LearnSettings(
+        images=f.images_per_person, min_sharpness=f.min_sharpness, min_face_px=f.min_face_px
+    )
+    return FaceSettings(method=f.method, learn=learn, vote_decay=f.vote_decay)
+
+
+def _build_devices(config: Config, simulated: bool) -> Build:
     voice = {"voice": config.speaker.voice, "rate": config.speaker.rate}
     speaker = make_speaker(
         config.speaker.kind, **(voice if config.speaker.kind != "transcript" else {})

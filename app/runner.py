@@ -12,6 +12,7 @@ from pathlib import Path
 from app.config import Config
 from app.devices import build
 from app.overlay import VideoSink
+from app.paths import data_dir
 from app.recording import Recorder
 from app.schedule import CommandSchedule, TypedCommands
 from app.session import LiveSession, LockstepSession, Session, SimulatedSession
@@ -33,6 +34,7 @@ class RunOptions:
     dashboard: bool = False
     host: str | None = None
     port: int | None = None
+    data_dir: str | None = None
 
 
 def schedule_for(commands: str):
@@ -50,7 +52,7 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     """Build the devices, run until the chart ends, write the report; (exit code, report)."""
     if schedule is None:
         schedule = schedule_for(options.commands)
-    built = build(config, options.simulated)
+    built = build(config, options.simulated, data_dir(options.data_dir))
     robot = built.robot
     video = None
     if options.video:

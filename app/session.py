@@ -64,6 +64,7 @@ class Session:
         self.video = video
         self.max_s = max_s
         self.log = SessionLog()
+        self._names: tuple[str, ...] = ()
         self.chart: EvaChart | None = None
         self._step: FollowStep | None = None
         robot.on_follow_step = self._on_follow_step
@@ -76,21 +77,30 @@ class Session:
     def deliver(self, t: float, command: TimedCommand, source: str = "script") -> None:
         """Hand one command to the chart and note how fast a running activity let go."""
         chart = self.chart
-        intent = self.language.parse(command.text)
+        intent = self._language().parse(command.text)
         self.log.commands.append(
             {"t": round(t, 3), "text": command.text, "intent": intent.name if intent else None}
         )
         self.log.last_command = command.text
         if self.recorder is not None:
             self.recorder.command(t, command.text)
-        was_following = chart.follow_face.is_active
+        was_busy = chart.busy
         sent = time.perf_counter()
         chart.send("command", intent=intent, text=command.text)
-        if was_following and chart.activity_returned_at is not None:
+        if was_busy and chart.activity_returned_at is not None:
             self.log.preempt_ms.append((chart.activity_returned_at - sent) * 1000.0)
         if self.status is not None:
             self.status.heard(t, command.text, intent, reply=chart.reply, source=source)
             self.status.state(chart.state_id)
+
+    def _language(self) -> CommandLanguage:
+        """The command language with the names of everyone enrolled so far."""
+        people = self.robot.people
+        names = tuple(people.names()) if people is not None else ()
+        if names != self._names:
+            self._names = names
+            self.language = self.language.with_slot_values("name", names)
+        return self.language
 
     def _deliver_due(self, now: float) -> None:
         typed = self.status.due(now) if self.status is not None else ()

@@ -124,6 +124,11 @@ class EspeakSpeaker:
         self.transcript.append(text)
         self._queue.put((text, wav))
 
+    @property
+    def speaking(self) -> bool:
+        """True while a sentence is queued or being said: the endpointer mutes on it."""
+        return self._process is not None or not self._queue.empty()
+
     def close(self, timeout: float = 10.0) -> None:
         """Lets queued sentences finish for up to `timeout` seconds, then drops the rest."""
         if self._thread is None:

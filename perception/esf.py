@@ -90,7 +90,6 @@ def _sample_triples(grid: np.ndarray, samples: int, rng: np.random.Generator):
     Returns the three corners, the sides a = |p1p2|, b = |p1p3|, c = |p2p3| with the
     D3 value sqrt(area), and the three A3 angle bins.
     """
-    grid = grid.astype(np.float32)
     parts: list[np.ndarray] = []
     have = 0
     for _ in range(50):

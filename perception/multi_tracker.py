@@ -149,6 +149,9 @@ class MultiTracker:
             if named:
                 self.target_id = named[0]
                 return by_id[self.target_id]
+            # Following someone by name: any other face is ignored, however large.
+            self.target_id = None
+            return None
         if self.target_id in by_id:
             return by_id[self.target_id]  # no switching while the target is tracked
         candidates = [t for t in tracks if t.hits >= self.confirm_hits]

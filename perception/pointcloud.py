@@ -92,7 +92,7 @@ def _read_pcd(path: Path) -> Cloud:
 
     try:
         pc = pypcd4.PointCloud.from_path(path)
-        data = pc.pc_data
+        data = np.atleast_1d(pc.pc_data)
         width, height = int(pc.metadata.width), int(pc.metadata.height)
     except Exception as err:  # pypcd4 raises many kinds on a damaged file
         raise CloudError(f"{path}: not a readable PCD file ({type(err).__name__}: {err})") from err

@@ -1,4 +1,4 @@
-"""Speech input: recognised utterances, the command language (text -> Intent), command files."""
+"""Speech input: utterances, the command languages (text -> Intent), command files, engines."""
 
 from speech.command_file import (
     CommandFileProblem,
@@ -8,11 +8,25 @@ from speech.command_file import (
     open_commands,
     read_commands,
 )
-from speech.commands import DIRECTIONS, ENGLISH, ENGLISH_TEMPLATES, CommandLanguage, english
+from speech.commands import (
+    COMMON_NAMES,
+    DIRECTIONS,
+    ENGLISH,
+    ENGLISH_TEMPLATES,
+    LANGUAGES,
+    OBJECTS,
+    CommandLanguage,
+    command_language,
+    english,
+)
 from speech.grammar import Slot, Template, normalise, split_words
 from speech.utterance import Intent, Utterance
 
 __all__ = [
+    "COMMON_NAMES",
+    "LANGUAGES",
+    "OBJECTS",
+    "command_language",
     "DIRECTIONS",
     "ENGLISH",
     "ENGLISH_TEMPLATES",

@@ -11,8 +11,7 @@ from speech.utterance import Intent
 
 # Politeness and the robot's name around a command do not change what it means. Optional
 # parts are tried present-first, so a bare "hey eva" still reaches a template that says it.
-_LEAD = Template.parse("[ [hey] eva [please] | please [eva] ]", ())
-_TRAIL = Template.parse("[please]", ())
+ENGLISH_AROUND = ("[ [hey] eva [please] | please [eva] ]", "[please]")
 
 
 class CommandLanguage:
@@ -23,9 +22,14 @@ class CommandLanguage:
     """
 
     def __init__(
-        self, templates: Mapping[str, Sequence[str]], slots: Mapping[str, Slot] | None = None
+        self,
+        templates: Mapping[str, Sequence[str]],
+        slots: Mapping[str, Slot] | None = None,
+        around: tuple[str, str] = ENGLISH_AROUND,
     ) -> None:
+        """`around` are the optional words before and after every command (name, "please")."""
         self._slots = dict(slots or {})
+        self._lead, self._trail = (Template.parse(part, ()) for part in around)
         self._templates: dict[str, tuple[Template, ...]] = {}
         for intent, sources in templates.items():
             # The JSGF output names its rules after intents, beside <command> and <slot_...>.
@@ -38,7 +42,7 @@ class CommandLanguage:
                 raise ValueError(f"intent {intent!r} needs a non-empty list of templates")
             self._templates[intent] = tuple(Template.parse(s, self._slots) for s in sources)
         self._matchers = {
-            intent: tuple(Template.concat(_LEAD, t, _TRAIL) for t in parsed)
+            intent: tuple(Template.concat(self._lead, t, self._trail) for t in parsed)
             for intent, parsed in self._templates.items()
         }
 
@@ -62,6 +66,14 @@ class CommandLanguage:
                     return Intent(intent, bindings, text=text)
         return None
 
+    def around_words(self) -> tuple[str, ...]:
+        """The optional words around every command ("eva", "please", ...)."""
+        return tuple(
+            dict.fromkeys(
+                w for t in (self._lead, self._trail) for p in t.phrases({}) for w in p.split()
+            )
+        )
+
     def phrases(self) -> tuple[str, ...]:
         """Every command phrase, without the optional "eva"/"please" around it."""
         return tuple(
@@ -80,7 +92,7 @@ class CommandLanguage:
         `Template.to_jsgf`), and each omission is noted in a comment.
         """
         rules, notes = [], []
-        lead, trail = _LEAD.to_jsgf({}), _TRAIL.to_jsgf({})
+        lead, trail = self._lead.to_jsgf({}), self._trail.to_jsgf({})
         for intent, parsed in self._templates.items():
             bodies = []
             for template in parsed:
@@ -102,6 +114,20 @@ class CommandLanguage:
             *filter(None, (slot.to_jsgf(name) for name, slot in self._slots.items())),
         ]
         return "\n".join(lines) + "\n"
+
+    def for_recognition(self, open_values: Iterable[str]) -> CommandLanguage:
+        """A copy for recogniser grammars: every open slot closed to `open_values`.
+
+        A recogniser can only hear words it is given, so a new person's name comes from a
+        list (e.g. `COMMON_NAMES`); `parse` on the original still takes any name typed.
+        """
+        values = tuple(open_values)
+        language = copy.copy(self)
+        language._slots = {
+            name: Slot.closed(values) if slot.is_open else slot
+            for name, slot in self._slots.items()
+        }
+        return language
 
     def with_slot_values(
         self, slot_name: str, values: Iterable[str] | Mapping[str, str]
@@ -152,6 +178,40 @@ OBJECTS: Mapping[str, str] = MappingProxyType(
 
 # A new person's name can be any words, so "learn person" takes an open slot.
 NEW_PERSON = Slot.open(max_words=3)
+
+# Names a recogniser listens for after "learn person" (see `for_recognition`): common first
+# names, English and German, each in the pocketsphinx and typical vosk vocabularies.
+COMMON_NAMES = (
+    "Anna",
+    "Maria",
+    "Emma",
+    "Laura",
+    "Julia",
+    "Sarah",
+    "Lisa",
+    "Paul",
+    "Peter",
+    "Thomas",
+    "Michael",
+    "David",
+    "John",
+    "James",
+    "Robert",
+    "Daniel",
+    "Martin",
+    "Markus",
+    "Stefan",
+    "Andreas",
+    "Alexander",
+    "Lukas",
+    "Max",
+    "Tom",
+    "Ben",
+    "Mary",
+    "Linda",
+    "Susan",
+    "Karen",
+)
 
 ENGLISH_TEMPLATES: Mapping[str, Sequence[str]] = MappingProxyType(
     {
@@ -227,3 +287,16 @@ def english(
 
 
 ENGLISH = english()
+
+LANGUAGES = ("en", "de")
+
+
+def command_language(code: str, names: Iterable[str] = ()) -> CommandLanguage:
+    """The command language for a config word ("en" or "de") with `names` enrolled."""
+    if code == "en":
+        return english(names)
+    if code == "de":
+        from speech.german import german
+
+        return german(names)
+    raise ValueError(f"unknown speech language {code!r}; choose one of {', '.join(LANGUAGES)}")

@@ -1,10 +1,11 @@
-"""Eva's state chart (thesis fig. 2.2): start, main, response, follow_face, end.
+"""Eva's state chart (thesis fig. 2.2): start, main, response, the activities, end.
 
 Every command arrives as the event `command` with its Intent (None when the
 words were no command). `plan` decides what Eva answers and where it goes
 after answering; the response state speaks and moves on by eventless
-transitions. learn_person and classify_object join beside follow_face as
-further activities that `command` preempts (issues 3 and 5).
+transitions. The activities (follow_face, learn_person, classify_object,
+who_am_i) run as `invoke` threads that any command preempts; one that finishes
+by itself answers through response with the sentence it returned.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from statemachine import State, StateChart
 
 from hardware.protocols import DeviceError, HeadPose
 from speech.utterance import Intent
-from states.follow_face import FollowFace
+from states.activities import BUILDERS
 from states.replies import LOOK_POSES, failure_reply, reply_for
 from states.robot import Robot
 
@@ -27,6 +28,9 @@ class EvaChart(StateChart):
     main = State()
     response = State()
     follow_face = State()
+    learn_person = State()
+    classify_object = State()
+    who_am_i = State()
     end = State(final=True)
 
     # start: every device answered -> wait for commands; otherwise give up cleanly.
@@ -34,14 +38,31 @@ class EvaChart(StateChart):
     start.to(end)
 
     # A command is answered from wherever Eva waits or works; it preempts the activity.
-    command = main.to(response, before="plan") | follow_face.to(response, before="plan")
+    command = (
+        main.to(response, before="plan")
+        | follow_face.to(response, before="plan")
+        | learn_person.to(response, before="plan")
+        | classify_object.to(response, before="plan")
+        | who_am_i.to(response, before="plan")
+    )
 
-    # An activity that fails (a device stopped answering) says why and waits again.
-    error_execution = follow_face.to(response, before="plan_failure")
+    # An activity that finished says its answer; one that failed says why.
+    done_invoke_learn_person = learn_person.to(response, before="plan_answer")
+    done_invoke_classify_object = classify_object.to(response, before="plan_answer")
+    done_invoke_who_am_i = who_am_i.to(response, before="plan_answer")
+    error_execution = (
+        follow_face.to(response, before="plan_failure")
+        | learn_person.to(response, before="plan_failure")
+        | classify_object.to(response, before="plan_failure")
+        | who_am_i.to(response, before="plan_failure")
+    )
 
     # After answering: leave, start the activity the command asked for, or wait again.
     response.to(end, cond="leaving")
     response.to(follow_face, cond="following")
+    response.to(learn_person, cond="learning")
+    response.to(classify_object, cond="classifying")
+    response.to(who_am_i, cond="identifying")
     response.to(main)
 
     def __init__(self, robot: Robot, **kwargs):
@@ -50,8 +71,10 @@ class EvaChart(StateChart):
         self.problems: list[str] = []
         self.reply = ""
         self.next_state = "main"
+        self.slots: dict[str, str] = {}
         self.look_goal: HeadPose | None = None
-        self.activity: FollowFace | None = None
+        self._run = None
+        self._frames = None
         self.activity_returned_at: float | None = None
         super().__init__(**kwargs)
 
@@ -66,15 +89,30 @@ class EvaChart(StateChart):
     def following(self) -> bool:
         return self.next_state == "follow_face"
 
+    def learning(self) -> bool:
+        return self.next_state == "learn_person"
+
+    def classifying(self) -> bool:
+        # "find <object>" is classification at every pose of a scan.
+        return self.next_state in ("classify_object", "find_object")
+
+    def identifying(self) -> bool:
+        return self.next_state == "who_am_i"
+
     # -- actions ------------------------------------------------------------------------
 
     def plan(self, intent: Intent | None = None, text: str = "") -> None:
         """Choose the answer and the next state for a command (None: not understood)."""
-        was_following = self.follow_face.is_active
-        self.reply, self.next_state = reply_for(intent, was_following)
+        busy = any(state.is_active for state in self._activity_states())
+        last = self.reply or None
+        self.reply, self.next_state = reply_for(intent, busy, self.robot.language, last)
+        self.slots = dict(intent.slots) if intent is not None else {}
         self.look_goal = None
         if intent is not None and intent.name in ("look", "sleep"):
             self.look_goal = LOOK_POSES[intent.slots.get("direction", intent.name)]
+
+    def plan_answer(self, data: str | None = None) -> None:
+        self.reply, self.next_state, self.look_goal = data or "", "main", None
 
     def plan_failure(self, error: Exception | None = None) -> None:
         self.problems.append(str(error))
@@ -83,40 +121,51 @@ class EvaChart(StateChart):
 
     def on_enter_state(self, target: State) -> None:
         self.visited.append(target.id)
+        if target.id in BUILDERS:
+            # Subscribe here, in the transition, so the activity's thread misses no frame.
+            self._frames = self.robot.frames.subscribe()
+            self._run = BUILDERS[target.id](self.robot, self._frames, self.slots)
+            self.activity_returned_at = None
+
+    def on_exit_state(self, source: State) -> None:
+        # Closing here, not when the activity returns, keeps the lockstep world waiting
+        # until the chart has taken the activity's answer.
+        if source.id in BUILDERS and self._frames is not None:
+            self._frames.close()
 
     def on_enter_start(self) -> None:
         self.problems = self.robot.check()
 
     def on_enter_response(self) -> None:
-        self.robot.speaker.say(self.reply)
+        if self.reply:
+            self.robot.speaker.say(self.reply)
         if self.look_goal is not None:
             try:
                 self.robot.head.move_to(self.look_goal)
             except DeviceError as err:
                 self.problems.append(str(err))
 
-    def on_enter_follow_face(self) -> None:
-        # Subscribe here, in the transition, so the activity's thread misses no frame.
-        self.activity = FollowFace(
-            head=self.robot.head,
-            geometry=self.robot.geometry,
-            detector=self.robot.detector,
-            frames=self.robot.frames.subscribe(),
-            settings=self.robot.follow,
-            on_step=self.robot.on_follow_step,
-        )
-        self.activity_returned_at = None
-
     def on_invoke_follow_face(self, ctx) -> None:
-        activity = self.activity
+        return self._activity(ctx)
+
+    def on_invoke_learn_person(self, ctx) -> str | None:
+        return self._activity(ctx)
+
+    def on_invoke_classify_object(self, ctx) -> str | None:
+        return self._activity(ctx)
+
+    def on_invoke_who_am_i(self, ctx) -> str | None:
+        return self._activity(ctx)
+
+    def _activity(self, ctx) -> str | None:
+        run = self._run
         try:
-            activity.run(ctx.cancelled)
+            return run(ctx.cancelled)
         finally:
             self.activity_returned_at = time.perf_counter()
 
-    def on_exit_follow_face(self) -> None:
-        if self.activity is not None:
-            self.activity.frames.close()
+    def _activity_states(self) -> list[State]:
+        return [self.follow_face, self.learn_person, self.classify_object, self.who_am_i]
 
     def on_enter_end(self) -> None:
         self.problems.extend(self.robot.park_and_release())
@@ -126,3 +175,8 @@ class EvaChart(StateChart):
     @property
     def state_id(self) -> str:
         return next(iter(self.configuration)).id if self.configuration else "end"
+
+    @property
+    def busy(self) -> bool:
+        """An activity is running (a command now preempts it)."""
+        return any(state.is_active for state in self._activity_states())

@@ -10,14 +10,29 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from hardware.depth_protocol import DepthCamera
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import Camera, Clock, DeviceError, HeadPose, PanTiltHead, Speaker
 from perception.face_detector import FaceDetector
 from states.follow_face import FollowSettings, FollowStep
 from states.head_control import CameraGeometry
+from states.people import People
 
 # A head whose position has not changed for this long is not going to reach its goal.
 STALL_S = 0.5
+
+
+class LazyModel:
+    """A model loaded (or trained) on first use and kept: `model()`."""
+
+    def __init__(self, load: Callable[[], object]):
+        self._load = load
+        self._model = None
+
+    def model(self):
+        if self._model is None:
+            self._model = self._load()
+        return self._model
 
 
 class WallClock:
@@ -43,6 +58,10 @@ class Robot:
     clock: Clock = field(default_factory=WallClock)
     park_pose: HeadPose = HeadPose(0.0, -20.0)
     on_follow_step: Callable[[FollowStep], None] | None = None
+    depth: DepthCamera | None = None  # for "what is this"
+    objects: LazyModel | None = None  # the object classifier, loaded (or trained) at start
+    people: People | None = None  # the face database and its recogniser
+    language: str = "en"  # of the replies
 
     @property
     def geometry(self) -> CameraGeometry:
@@ -57,6 +76,12 @@ class Robot:
             ("speaker", self.speaker.open),
             ("face detector", self.detector.load),
         ]
+        if self.depth is not None:
+            checks.append(("depth camera", self._check_depth))
+        if self.objects is not None:
+            checks.append(("object model", self.objects.model))
+        if self.people is not None:
+            checks.append(("face database", self.people.load))
         for name, check in checks:
             try:
                 check()
@@ -77,6 +102,10 @@ class Robot:
                 fix="set camera.width and camera.height to the camera's size",
             )
 
+    def _check_depth(self) -> None:
+        self.depth.open()
+        self.depth.read()
+
     def _check_head(self) -> None:
         self.head.open()
         self.head.set_torque(True)
@@ -92,6 +121,10 @@ class Robot:
             ("closing the camera", self.camera.close),
             ("closing the speaker", self.speaker.close),
         ]
+        if self.depth is not None:
+            steps.append(("closing the depth camera", self.depth.close))
+        if self.people is not None:
+            steps.append(("closing the face database", self.people.close))
         for what, action in steps:
             try:
                 action()

@@ -11,6 +11,7 @@ import pytest
 from hardware.fixed_head import FixedHead
 from hardware.frame_feed import FrameFeed
 from hardware.opencv_camera import OpenCVCamera
+from hardware.protocols import Frame
 from hardware.sim.head import SimulatedHead
 from hardware.speaker import TranscriptSpeaker
 from speech.commands import ENGLISH
@@ -140,3 +141,54 @@ def test_unplugged_head_while_following_is_reported_and_eva_keeps_running(image_
     assert "problem with my simulated head" in robot.speaker.transcript[-1]
     say(chart, "hello")  # still answering
     assert robot.speaker.transcript[-1] == "Hello, I am Eva."
+
+
+def make_robot_with_people(source, tmp_path):
+    from facedb import FaceDB
+    from states.people import People
+
+    robot = make_robot(source)
+    robot.people = People(FaceDB(tmp_path / "data"))
+    return robot
+
+
+def feed_frames(robot, until, timeout=5.0):
+    """Publish faceless frames, as a live camera would, until `until()` holds."""
+    deadline = time.monotonic() + timeout
+    image = robot.camera.read().image
+    index = 1000
+    while not until() and time.monotonic() < deadline:
+        index += 1
+        robot.frames.publish(Frame(t=index / 30, image=image, index=index))
+        time.sleep(0.01)
+    return until()
+
+
+def test_stop_during_learn_person_adds_nobody(image_folder, tmp_path):
+    robot = make_robot_with_people(image_folder, tmp_path)
+    chart = EvaChart(robot)
+    say(chart, "learn person Anna")
+    assert chart.state_id == "learn_person"
+    feed_frames(robot, lambda: False, timeout=0.3)  # frames without a face
+    say(chart, "stop")
+    assert chart.visited[-3:] == ["learn_person", "response", "main"]
+    assert robot.people.names() == []
+
+
+def test_who_am_i_without_a_face_says_so(image_folder, tmp_path):
+    robot = make_robot_with_people(image_folder, tmp_path)
+    chart = EvaChart(robot)
+    say(chart, "who am i")
+    assert chart.state_id == "who_am_i"
+    assert feed_frames(robot, lambda: chart.state_id == "main")
+    assert robot.speaker.transcript[-1] == "I can't see a face."
+    assert chart.visited[-3:] == ["who_am_i", "response", "main"]
+
+
+def test_what_is_this_without_a_depth_camera_is_reported(image_folder):
+    robot = make_robot(image_folder)
+    chart = EvaChart(robot)
+    say(chart, "what is this")
+    assert wait_until(lambda: chart.state_id == "main")
+    assert any("depth camera" in p for p in chart.problems)
+    assert "depth camera" in robot.speaker.transcript[-1]

@@ -15,6 +15,7 @@ from speech import (
     normalise,
     split_words,
 )
+from speech.commands import command_language
 
 NAMES = ["Anna", "Anna Maria", "José", "O'Brien"]
 
@@ -224,7 +225,105 @@ def test_english_intent_names():
         "look",
         "sleep",
         "goodbye",
+        "learn_person",
+        "who_am_i",
+        "classify_object",
+        "find",
+        "good_job",
+        "again",
     )
+
+
+# The synthetic set's phrases (issue 6): these are commands, the lone words are not.
+SYNTHETIC_COMMANDS = {
+    "HELLO": Intent("hello"),
+    "HOW ARE YOU": Intent("how_are_you"),
+    "FOLLOW": Intent("follow"),
+    "FOLLOW ME": Intent("follow"),
+    "STOP": Intent("stop"),
+    "STOP FOLLOWING": Intent("stop"),
+    "LEARN PERSON": Intent("learn_person"),
+    "LEARN PERSON ANNA": Intent("learn_person", {"person": "ANNA"}),
+    "WHO AM I": Intent("who_am_i"),
+    "WHAT IS THIS": Intent("classify_object"),
+    "CLASSIFY OBJECT": Intent("classify_object"),
+    "LOOK LEFT": Intent("look", {"direction": "left"}),
+    "LOOK DOWN": Intent("look", {"direction": "down"}),
+    "GOOD JOB": Intent("good_job"),
+    "GOODBYE": Intent("goodbye"),
+    "BYE": Intent("goodbye"),
+    "SLEEP": Intent("sleep"),
+    "FIND MUG": Intent("find", {"object": "mug"}),
+    "FIND BANANA": Intent("find", {"object": "banana"}),
+    "FIND HAMMER": Intent("find", {"object": "hammer"}),
+    "SEARCH CAR": Intent("find", {"object": "car"}),
+    "AGAIN": Intent("again"),
+}
+LONE_WORDS = "AIRPLANE APPLE ARE BANANA BOWL CAR DONE EVA FIND GOOD HAMMER HOW JOB LOOK MUG".split()
+LONE_WORDS += "SEARCH START WELL WHO YOU".split()
+
+
+@pytest.mark.parametrize(("text", "intent"), SYNTHETIC_COMMANDS.items())
+def test_synthetic_set_phrases_are_commands(text, intent):
+    assert ENGLISH.parse(text) == intent
+
+
+@pytest.mark.parametrize("word", LONE_WORDS)
+def test_lone_words_of_the_synthetic_set_are_no_commands(word):
+    assert ENGLISH.parse(word) is None
+
+
+def test_learn_person_takes_any_new_name_as_said():
+    assert ENGLISH.parse("learn person Zoë Ann") == Intent("learn_person", {"person": "Zoë Ann"})
+    assert ENGLISH.parse("my name is Bob") == Intent("learn_person", {"person": "Bob"})
+    assert ENGLISH.parse("learn person") == Intent("learn_person")
+
+
+def test_find_only_knows_object_classes_and_maps_aliases():
+    assert ENGLISH.parse("search for the plane") == Intent("find", {"object": "airplane"})
+    assert ENGLISH.parse("find the unicorn") is None
+    assert english(objects=["unicorn"]).parse("find unicorn") == Intent(
+        "find", {"object": "unicorn"}
+    )
+
+
+def test_for_recognition_closes_open_slots_but_parse_stays_open():
+    closed = ENGLISH.for_recognition(["Anna", "Paul"])
+    assert (
+        "learn person anna" in closed.phrases() and "learn person <person>" not in closed.phrases()
+    )
+    assert closed.parse("learn person anna") == Intent("learn_person", {"person": "Anna"})
+    assert closed.parse("learn person bob") is None
+    assert ENGLISH.parse("learn person bob") == Intent("learn_person", {"person": "bob"})
+
+
+@pytest.mark.parametrize(
+    ("text", "intent"),
+    [
+        ("folge mir", Intent("follow")),
+        ("Lerne Person Anna", Intent("learn_person", {"person": "Anna"})),
+        ("wer bin ich", Intent("who_am_i")),
+        ("was ist das", Intent("classify_object")),
+        ("Stopp!", Intent("stop")),
+        ("hallo", Intent("hello")),
+        ("tschüss", Intent("goodbye")),
+        ("Eva, schau nach links bitte", Intent("look", {"direction": "left"})),
+        ("finde die Tasse", Intent("find", {"object": "mug"})),
+        ("gut gemacht", Intent("good_job")),
+        ("noch einmal", Intent("again")),
+    ],
+)
+def test_german_intents_have_english_canonical_values(text, intent):
+    assert command_language("de").parse(text) == intent
+
+
+def test_german_and_english_share_intents_but_not_words():
+    german, english_ = command_language("de"), command_language("en")
+    assert german.intents == english_.intents
+    assert german.parse("follow me") is None and english_.parse("folge mir") is None
+    assert "bitte" in german.around_words() and "please" in english_.around_words()
+    with pytest.raises(ValueError, match="unknown speech language 'fr'"):
+        command_language("fr")
 
 
 def test_with_slot_values_returns_a_new_language():
@@ -334,7 +433,8 @@ def test_to_jsgf_contains_rules_and_alternatives(named):
     assert lines[:2] == ["#JSGF V1.0;", "grammar eva;"]
     assert (
         "public <command> = <hello> | <how_are_you> | <follow> | <stop> | <look> | <sleep> "
-        "| <goodbye>;" in lines
+        "| <goodbye> | <learn_person> | <who_am_i> | <classify_object> | <find> | <good_job> "
+        "| <again>;" in lines
     )
     for intent in named.intents:
         assert any(line.startswith(f"public <{intent}> = ") for line in lines), intent
@@ -369,6 +469,7 @@ def test_jsgf_is_accepted_by_pocketsphinx(named, tmp_path):
         jsgf = pocketsphinx.Jsgf(str(path))
         fsg = jsgf.build_fsg(jsgf.get_rule("eva.command"), pocketsphinx.LogMath(), 1.0)
         for phrase in lang.phrases():
-            assert fsg.accept(phrase), phrase
+            # Open slots are left out of JSGF; recognisers get them closed (for_recognition).
+            assert fsg.accept(phrase) != ("<" in phrase), phrase
         assert fsg.accept("hey eva please look left please")
         assert not fsg.accept("apple")

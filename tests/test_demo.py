@@ -15,19 +15,17 @@ from speech.command_file import read_commands
 from speech.commands import english
 
 SCRIPTED_STATES = [
-    "start",
-    "main",
-    "response",
-    "main",  # hello
-    "response",
-    "follow_face",  # follow me
-    "response",
-    "main",  # stop
-    "response",
-    "main",  # look left
-    "response",
-    "end",  # goodbye
-]
+    "start", "main",
+    "response", "main",  # hello
+    "response", "follow_face",  # follow me
+    "response", "main",  # stop
+    "response", "main",  # look left
+    "response", "learn_person", "response", "main",  # learn person Anna
+    "response", "who_am_i", "response", "main",  # who am i
+    "response", "main",  # look down
+    "response", "classify_object", "response", "main",  # what is this
+    "response", "end",  # goodbye
+]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -58,14 +56,13 @@ def test_demo_exits_cleanly_with_the_scripted_states(demo_run):
     assert report["states"] == SCRIPTED_STATES
     assert report["exit"] == "end"
     assert [c["intent"] for c in report["commands"]] == [
-        "hello",
-        "follow",
-        "stop",
-        "look",
-        "goodbye",
-    ]
+        "hello", "follow", "stop", "look", "learn_person", "who_am_i", "look",
+        "classify_object", "goodbye",
+    ]  # fmt: skip
     assert report["transcript"][0] == "Hello, I am Eva."
     assert "Eva: Goodbye!" in result.stdout
+    assert "Eva: You are Anna." in result.stdout  # learnt, then recognised
+    assert "Eva: This is a mug" in result.stdout  # the object in front of the head
 
 
 def test_demo_follows_the_person_and_finds_them_again(demo_run):

@@ -13,22 +13,20 @@ import numpy as np
 
 from app.cli import Commands, add_common
 from app.paths import data_dir
+from app.tabletop import load_object_model
 from hardware.depth_protocol import DepthFrame
-from hardware.sim.depth import TableObject, TableScene
 from perception.esf import EsfSettings, esf
 from perception.object_classifier import (
     Descriptors,
     ObjectClassifier,
     ObjectModel,
     describe_dataset,
-    load_model,
     mesh_dataset,
     save_model,
     train_model,
 )
 from perception.pointcloud import Cloud, read_cloud
-from perception.procedural_objects import default_model, make_object
-from perception.render_views import ViewSettings, sample_surface
+from perception.render_views import ViewSettings
 from perception.segmentation import object_in_front, object_iou, segment
 from states.classify_object import classify_cloud
 
@@ -91,12 +89,11 @@ def model_path(args: argparse.Namespace) -> Path:
 
 def object_model(args: argparse.Namespace) -> ObjectModel:
     """--model, else the model `eva objects train` saved, else the built-in default."""
-    if getattr(args, "model", None):
-        return load_model(args.model)
-    trained = model_path(args)
-    if trained.is_file():
-        return load_model(trained)
-    return default_model(data_dir(args.data_dir), progress=_progress("training built-in"))
+    return load_object_model(
+        getattr(args, "model", None) or "",
+        data_dir(args.data_dir),
+        progress=_progress("training built-in"),
+    )
 
 
 def _progress(what: str):
@@ -323,35 +320,7 @@ def _emit(result: dict, path: str | None) -> None:
     print(text)
 
 
-def load_depth_frame(path: Path) -> DepthFrame:
-    """The loader hardware.pcd_camera.PcdCamera needs: a cloud file as one organised frame."""
-    cloud = read_cloud(path)
-    shape = (cloud.height, cloud.width, 3)
-    colors = None if cloud.colors is None else cloud.colors.reshape(shape)
-    return DepthFrame(time.monotonic(), cloud.points.reshape(shape), colors)
-
-
 def cloud_of(frame: DepthFrame) -> Cloud:
     """A depth frame as an organised Cloud."""
     colors = None if frame.colors is None else frame.colors.reshape(-1, 3)
     return Cloud(frame.points.reshape(-1, 3), colors, width=frame.width, height=frame.height)
-
-
-# the built-in objects on the simulated table: (class, instance, x forward, y left, yaw, rgb)
-TABLE_LAYOUT = (
-    ("mug", 0, 0.75, 0.0, 30.0, (200, 40, 40)),
-    ("bottle", 0, 0.8, 0.35, 0.0, (40, 140, 60)),
-    ("bowl", 0, 0.75, -0.35, 0.0, (230, 220, 200)),
-    ("banana", 0, 0.65, 0.6, 60.0, (230, 200, 40)),
-    ("box", 0, 0.8, -0.7, 20.0, (120, 80, 160)),
-)
-
-
-def make_table_scene(samples: int = 40_000, seed: int = 0) -> TableScene:
-    """The simulated table with built-in objects for the demo and tests."""
-    rng = np.random.default_rng(seed)
-    objects = tuple(
-        TableObject(kind, sample_surface(make_object(kind, i), samples, rng), x, y, yaw, rgb)
-        for kind, i, x, y, yaw, rgb in TABLE_LAYOUT
-    )
-    return TableScene(objects)

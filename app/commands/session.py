@@ -82,6 +82,7 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _dashboard_options(options: RunOptions, args: argparse.Namespace) -> None:
     options.dashboard, options.host, options.port = args.dashboard, args.host, args.port
+    options.data_dir = args.data_dir
 
 
 def _run(args: argparse.Namespace) -> int:

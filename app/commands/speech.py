@@ -150,7 +150,6 @@ def _download(args: argparse.Namespace) -> int:
         print(f"eva: could not download a vosk model for {args.lang!r}: {error}", file=sys.stderr)
         return 2
     del model
-    print(
-        f"downloaded; set speech.vosk_model or VOSK_MODEL_PATH (see {os.path.expanduser('~/.cache/vosk')})"
-    )
+    cache = os.path.expanduser("~/.cache/vosk")
+    print(f"downloaded to {cache}; point speech.vosk_model or VOSK_MODEL_PATH at its folder")
     return 0

@@ -58,8 +58,12 @@ class SimulatedCamera:
         # One wrapped column each side lets bilinear sampling cross azimuth 180.
         self._pano = np.concatenate([pano.image[:, -1:], pano.image, pano.image[:, :1]], axis=1)
         # Directions of pixel centres relative to the optical axis, in degrees.
-        self._daz = np.degrees(np.arctan((self.pinhole.cx - (np.arange(width) + 0.5)) / self.pinhole.fx))
-        self._del = np.degrees(np.arctan((self.pinhole.cy - (np.arange(height) + 0.5)) / self.pinhole.fy))
+        self._daz = np.degrees(
+            np.arctan((self.pinhole.cx - (np.arange(width) + 0.5)) / self.pinhole.fx)
+        )
+        self._del = np.degrees(
+            np.arctan((self.pinhole.cy - (np.arange(height) + 0.5)) / self.pinhole.fy)
+        )
         noise = np.random.default_rng([self.seed, 2]).normal(
             0.0, noise_sigma, (height + _NOISE_MARGIN, width + _NOISE_MARGIN, 3)
         )
@@ -67,7 +71,7 @@ class SimulatedCamera:
         # Saturating uint8 add and subtract are the cheapest way to add signed noise.
         self._noise_up = np.clip(noise, 0, 255).astype(np.uint8)
         self._noise_down = np.clip(-noise, 0, 255).astype(np.uint8)
-        self._sprites: dict[int, _Sprite] = {}  # by id(person)
+        self._sprites: dict[Person, _Sprite] = {}
 
     def open(self) -> None:
         self._open = True
@@ -117,27 +121,29 @@ class SimulatedCamera:
     def _draw(self, image: np.ndarray, person: Person, truth: FaceTruth) -> None:
         x1, y1, x2, y2 = truth.box
         if not all(map(math.isfinite, truth.box)):
-            return
-        # Everything below is sized from the face box: pixels per metre at this distance.
+            return  # behind the camera
+        # Everything is sized from the face box: pixels per metre at this distance.
         ppm_x, ppm_y = (x2 - x1) / FACE_WIDTH_M, (y2 - y1) / FACE_HEIGHT_M
         left, top, right, bottom = FACE_BOX_IN_IMAGE
         sprite_w, sprite_h = (x2 - x1) / (right - left), (y2 - y1) / (bottom - top)
         sx, sy = x1 - left * sprite_w, y1 - top * sprite_h
-        if sx > self.width or sy > self.height or sx + sprite_w < 0:
+        # Skip whatever lies wholly outside the frame (a body reaches far below the face).
+        half_w = max(sprite_w / 2, _TORSO[-1][0] * ppm_x) + _PAPER_M * ppm_x
+        below = _PAPER_M * ppm_y if person.is_poster else _TORSO[-1][1] * ppm_y
+        cx = (x1 + x2) / 2
+        if cx + half_w < 0 or cx - half_w > self.width or sy > self.height or y2 + below < 0:
             return
         sprite = self._sprite(person)
         if person.is_poster:
             _draw_paper(image, sx, sy, sprite_w, sprite_h, ppm_x, ppm_y)
         else:
-            if sy + sprite_h + 1.2 * ppm_y < 0:
-                return
-            _draw_body(image, person, sprite.skin, (x1 + x2) / 2, y2, ppm_x, ppm_y)
+            _draw_body(image, person, sprite.skin, cx, y2, ppm_x, ppm_y)
         sprite.paste(image, sx, sy, sprite_w, sprite_h)
 
     def _sprite(self, person: Person) -> _Sprite:
-        if id(person) not in self._sprites:
-            self._sprites[id(person)] = _Sprite(person)
-        return self._sprites[id(person)]
+        if person not in self._sprites:
+            self._sprites[person] = _Sprite(person)
+        return self._sprites[person]
 
     def _expose(self, image: np.ndarray, index: int) -> np.ndarray:
         t = self.world.t
@@ -157,7 +163,6 @@ class _Sprite:
     """A person's face image with its opacity, ready to be scaled onto a frame."""
 
     def __init__(self, person: Person):
-        self.person = person  # keeps the person alive, so its id is not reused
         face = person.face_bgr
         h, w = face.shape[:2]
         if person.face_alpha is not None:
@@ -202,11 +207,12 @@ def _fixed(x: float) -> int:
 
 
 # Outline of the shoulders and torso, in metres right of the face centre and
-# below the chin (one side; the other mirrors it). Plain and with the shoulders
-# well below the chin: a collar or shoulders close under the head make
-# Viola-Jones see one big face in head and shoulders.
+# below the chin (one side; the other mirrors it), and of the skin showing at
+# the neck. Plain, with the shoulders well below the chin: a collar or
+# shoulders close under the head make Viola-Jones see one big face in head and
+# shoulders, most of all in clothes of middle brightness.
 _TORSO = ((0.06, 0.125), (0.14, 0.15), (0.2, 0.18), (0.235, 0.23), (0.25, 0.32), (0.255, 1.5))
-_NECK = ((-0.045, -0.05), (0.045, -0.05), (0.055, 0.16), (-0.055, 0.16))
+_NECK = ((-0.045, -0.05), (0.045, -0.05), (0.055, 0.09), (0.1, 0.13), (-0.1, 0.13), (-0.055, 0.09))
 
 
 def _draw_body(
@@ -222,18 +228,21 @@ def _draw_body(
 
     def poly(outline: Sequence[tuple[float, float]], colour: tuple[float, ...]) -> None:
         points = [[_fixed(cx + x * ppm_x), _fixed(chin + y * ppm_y)] for x, y in outline]
-        cv2.fillConvexPoly(image, np.asarray(points, np.int32), colour, cv2.LINE_AA, _SHIFT)
+        cv2.fillPoly(image, [np.asarray(points, np.int32)], colour, cv2.LINE_AA, _SHIFT)
 
     poly(_NECK, tuple(0.85 * c for c in skin))  # in the chin's shadow
     torso = [(-x, y) for x, y in reversed(_TORSO)] + list(_TORSO)
     poly(torso, tuple(float(c) for c in person.clothing_bgr))
 
 
+_PAPER_M = 0.05  # how far a poster's sheet and frame reach beyond its picture
+
+
 def _draw_paper(
     image: np.ndarray, x: float, y: float, w: float, h: float, ppm_x: float, ppm_y: float
 ) -> None:
     """The sheet a poster face is printed on, with a thin dark frame."""
-    for margin, colour in ((0.05, (40.0, 40.0, 45.0)), (0.04, (225.0, 232.0, 235.0))):
+    for margin, colour in ((_PAPER_M, (40.0, 40.0, 45.0)), (0.04, (225.0, 232.0, 235.0))):
         mx, my = margin * ppm_x, margin * ppm_y
         top_left = (_fixed(x - mx), _fixed(y - my))
         bottom_right = (_fixed(x + w + mx), _fixed(y + h + my * 1.5))

@@ -112,65 +112,58 @@ class _RoomPainter:
     def _paint_walls(self) -> None:
         rng = self.rng
         paints = [_muted(rng, 170, 215) for _ in self.walls]
-        z = self._z()
-        on_wall = (z >= 0.0) & (z <= self.ceiling)
         colour = np.asarray(paints, np.float32)[self.wall_of]  # per column
-        # Light falls off toward the corners (grazing angle, distance) and the floor.
-        facing = np.asarray([w.distance for w in self.walls], np.float32)[self.wall_of] / self.r
-        shade = (0.72 + 0.28 * facing)[None, :] * (0.9 + 0.1 * np.clip(z / self.ceiling, 0, 1))
-        wall = colour[None, :, :] * shade[..., None]
-        self.image[on_wall] = wall[on_wall]
         # One wall gets striped wallpaper, so walls differ in texture as well as colour.
         striped = int(rng.integers(len(self.walls)))
         period = rng.uniform(0.12, 0.25)
-        cols = self.wall_of == striped
-        stripe = (np.mod(self.s[cols], period) < period / 2)[None, :]
-        block = self.image[:, cols]
-        block *= np.where(stripe & on_wall[:, cols], 0.94, 1.0)[..., None]
-        self.image[:, cols] = block
+        stripe = (self.wall_of == striped) & (np.mod(self.s, period) < period / 2)
+        colour[stripe] *= 0.94
+        # Light falls off toward the corners (grazing angle, distance) and the floor.
+        facing = np.asarray([w.distance for w in self.walls], np.float32)[self.wall_of] / self.r
+        colour *= (0.72 + 0.28 * facing)[:, None]
+        z = self._z()
+        on_wall = (z >= 0.0) & (z <= self.ceiling)
+        height_shade = 0.9 + 0.1 * np.clip(z / self.ceiling, 0.0, 1.0)
+        np.copyto(
+            self.image, colour[None, :, :] * height_shade[..., None], where=on_wall[..., None]
+        )
 
     def _paint_floor(self) -> None:
-        rows = self.tan_el < 0
-        tan = self.tan_el[rows][:, None]
-        ground = self.eye / -tan  # horizontal distance to where the ray meets the floor
+        below = slice(int(np.searchsorted(-self.tan_el, 0.0, side="right")), None)
+        ground = self.eye / -self.tan_el[below, None]  # distance to where the ray meets the floor
         on_floor = ground <= self.r[None, :]
         scale = ground / self.r[None, :]
         gx, gy = self.x[None, :] * scale, self.y[None, :] * scale
         rng = self.rng
         wood = np.asarray(_muted(rng, 70, 130, warm=True), np.float32)
-        tones = rng.uniform(0.8, 1.15, 64).astype(np.float32)
-        plank_width = rng.uniform(0.12, 0.2)
-        plank = np.floor(gy / plank_width).astype(np.int64)
-        # Planks are staggered: each row of boards has its end joints elsewhere.
-        along = gx + (plank % 7) * 0.37
-        board = np.floor(along / 1.4).astype(np.int64)
+        tones = rng.uniform(0.9, 1.1, 64).astype(np.float32)
+        plank_width = np.float32(rng.uniform(0.12, 0.2))
+        plank = np.floor(gy / plank_width).astype(np.int32)
+        # Boards are staggered and differ a little in tone; only the long seams
+        # are dark, as dark end joints between long ones look like eyes to Viola-Jones.
+        board = np.floor((gx + (plank % 7) * np.float32(0.37)) / np.float32(1.4)).astype(np.int32)
         tone = tones[(plank * 31 + board * 17) % tones.size]
-        seam = (np.mod(gy, plank_width) < 0.012) | (np.mod(along, 1.4) < 0.012)
-        tone = np.where(seam, 0.55, tone)
+        tone[gy - plank * plank_width < 0.012] = 0.7
+        # The floor darkens with distance, as it is lit from above.
+        tone *= 0.75 + 0.25 * np.exp(-ground / 4.0)
+        floor = wood * tone[..., None]
         # A rug under the middle of the room.
         rx0, ry0 = rng.uniform(-1.5, -0.5), rng.uniform(-1.5, -0.5)
         rug = (gx > rx0) & (gx < rx0 + 2.0) & (gy > ry0) & (gy < ry0 + 1.4)
-        border = rug & ~((gx > rx0 + 0.15) & (gx < rx0 + 1.85) & (gy > ry0 + 0.15) & (gy < ry0 + 1.25))
-        floor = wood[None, None, :] * tone[..., None]
+        border = rug & ~(
+            (gx > rx0 + 0.15) & (gx < rx0 + 1.85) & (gy > ry0 + 0.15) & (gy < ry0 + 1.25)
+        )
         floor[rug] = _muted(rng, 90, 150)
         floor[border] = _muted(rng, 50, 90)
-        # The floor darkens with distance, as it is lit from above.
-        floor *= (0.75 + 0.25 * np.exp(-ground / 4.0))[..., None]
-        block = self.image[rows]
-        block[on_floor] = floor[on_floor]
-        self.image[rows] = block
+        np.copyto(self.image[below], floor, where=on_floor[..., None])
 
     def _paint_ceiling(self) -> None:
-        rows = self.tan_el > 0
-        tan = self.tan_el[rows][:, None]
-        ground = (self.ceiling - self.eye) / tan
+        above = slice(0, int(np.searchsorted(-self.tan_el, 0.0)))
+        ground = (self.ceiling - self.eye) / self.tan_el[above, None]
         on_ceiling = ground <= self.r[None, :]
         white = np.asarray(_muted(self.rng, 215, 240), np.float32)
-        shade = (0.85 + 0.15 * np.exp(-ground / 3.0))[..., None]
-        ceiling = np.broadcast_to(white * shade, on_ceiling.shape + (3,))
-        block = self.image[rows]
-        block[on_ceiling] = ceiling[on_ceiling]
-        self.image[rows] = block
+        ceiling = white * (0.85 + 0.15 * np.exp(-ground / 3.0))[..., None]
+        np.copyto(self.image[above], ceiling, where=on_ceiling[..., None])
 
     # Furniture ----------------------------------------------------------
 
@@ -262,7 +255,7 @@ class _RoomPainter:
         pad = round(width * 2 / 72)
         blotch = cv2.resize(coarse, (width + 2 * pad, height), interpolation=cv2.INTER_CUBIC)
         self.image *= (1.0 + 0.025 * blotch[:, pad : pad + width])[..., None]
-        self.image += self.rng.normal(0.0, 2.0, (height, width, 1)).astype(np.float32)
+        self.image += 2.0 * self.rng.standard_normal((height, width, 1), dtype=np.float32)
         # Hard painted edges would alias; real surfaces are a little soft.
         self.image[:] = cv2.GaussianBlur(self.image, (0, 0), 0.7)
 
@@ -412,4 +405,3 @@ _shelf = _Piece((0.9, 1.8), _paint_shelf, tall=True)
 _sofa = _Piece((1.5, 2.2), _paint_sofa, tall=False)
 _cabinet = _Piece((0.7, 1.4), _paint_cabinet, tall=False)
 _table = _Piece((0.9, 1.4), _paint_table, tall=False)
-

@@ -18,9 +18,11 @@ from hardware.protocols import JointLimits
 from hardware.sim.world import FACE_BOX_IN_IMAGE, Person, Waypoint, World
 
 ASTRONAUT = "Astronaut"
-ASTRONAUT_SUIT_BGR = (40, 110, 225)
+# A blue flight suit: clothes of middle brightness (her orange launch suit)
+# make Viola-Jones fire on head and shoulders now and then.
+ASTRONAUT_SUIT_BGR = (110, 60, 40)
 SECOND_PERSON = "Visitor"
-SECOND_PERSON_BGR = (110, 60, 40)
+SECOND_PERSON_BGR = (50, 55, 60)
 # The face box (x1, y1, x2, y2) in the 512x512 portrait, cheek to cheek and
 # hairline to chin, chosen so a Viola-Jones box falls well inside it.
 _ASTRONAUT_FACE_BOX = (177.0, 48.0, 272.0, 173.0)
@@ -84,7 +86,9 @@ def second_alpha() -> np.ndarray:
     return _frozen(cv2.flip(astronaut_alpha(), 1))
 
 
-def _oval(shape: tuple[int, int], centre: tuple[float, float], axes: tuple[float, float]) -> np.ndarray:
+def _oval(
+    shape: tuple[int, int], centre: tuple[float, float], axes: tuple[float, float]
+) -> np.ndarray:
     """A filled uint8 ellipse, with centre and semi-axes as fractions of width and height."""
     h, w = shape
     mask = np.zeros(shape, np.uint8)
@@ -112,12 +116,12 @@ def _frozen(array: np.ndarray) -> np.ndarray:
 
 
 def astronaut(path: Sequence[Waypoint], name: str = ASTRONAUT) -> Person:
-    """The astronaut, in her orange suit, walking path."""
+    """The astronaut, in her blue flight suit, walking path."""
     return Person(name, astronaut_face(), path, ASTRONAUT_SUIT_BGR, face_alpha=astronaut_alpha())
 
 
 def second_person(path: Sequence[Waypoint], name: str = SECOND_PERSON) -> Person:
-    """Someone else (second_face) in dark blue, walking path."""
+    """Someone else (second_face) in dark grey, walking path."""
     return Person(name, second_face(), path, SECOND_PERSON_BGR, face_alpha=second_alpha())
 
 

@@ -34,7 +34,7 @@ class Waypoint:
     distance_m: float
 
 
-@dataclass
+@dataclass(eq=False)  # it holds images: people are equal only to themselves
 class Person:
     """A face on a body, moving along a path of waypoints (linear between them, held outside)."""
 
@@ -47,38 +47,38 @@ class Person:
     # person, the whole rectangle for a poster.
     face_alpha: np.ndarray | None = None
     _times: np.ndarray = field(init=False, repr=False)
+    _places: np.ndarray = field(init=False, repr=False)  # azimuth, elevation, distance per row
 
     def __post_init__(self) -> None:
+        self.path = tuple(self.path)
         if not self.path:
             raise ValueError(f"{self.name}: a path needs at least one waypoint")
         self._times = np.asarray([w.t for w in self.path], float)
+        self._places = np.asarray([(w.azimuth, w.elevation, w.distance_m) for w in self.path])
         if np.any(np.diff(self._times) < 0):
             raise ValueError(f"{self.name}: waypoint times must not decrease")
-        if self.face_bgr.ndim != 3 or self.face_bgr.shape[2] != 3 or self.face_bgr.dtype != np.uint8:
+        if (
+            self.face_bgr.ndim != 3
+            or self.face_bgr.shape[2] != 3
+            or self.face_bgr.dtype != np.uint8
+        ):
             raise ValueError(f"{self.name}: face_bgr must be an HxWx3 uint8 BGR image")
         if self.face_alpha is not None and self.face_alpha.shape != self.face_bgr.shape[:2]:
             raise ValueError(f"{self.name}: face_alpha must be HxW like face_bgr")
 
     def at(self, t: float) -> Waypoint:
         """The interpolated waypoint at time t."""
-
-        def interp(values: list[float]) -> float:
-            return float(np.interp(t, self._times, values))
-
-        return Waypoint(
-            t,
-            interp([w.azimuth for w in self.path]),
-            interp([w.elevation for w in self.path]),
-            interp([w.distance_m for w in self.path]),
+        azimuth, elevation, distance = (
+            float(np.interp(t, self._times, column)) for column in self._places.T
         )
+        return Waypoint(t, azimuth, elevation, distance)
 
 
 def poster(
     face_bgr: np.ndarray, azimuth: float, elevation: float, distance_m: float, name: str = "poster"
 ) -> Person:
     """A printed face fixed on the wall: it never moves, but a face detector sees it."""
-    place = Waypoint(0.0, azimuth, elevation, distance_m)
-    return Person(name, face_bgr, [place], clothing_bgr=(235, 240, 240), is_poster=True)
+    return Person(name, face_bgr, [Waypoint(0.0, azimuth, elevation, distance_m)], is_poster=True)
 
 
 @dataclass(frozen=True)
@@ -183,7 +183,7 @@ class World:
         self, pose: HeadPose, width: int, height: int, fov_deg: tuple[float, float]
     ) -> list[FaceTruth]:
         """Every face at the current time as seen from pose, in the order of `people`."""
-        camera = Pinhole(width, height, fov_deg)
+        pinhole = Pinhole(width, height, fov_deg)
         limits = self.head.limits
         faces = []
         for person in self.people:
@@ -191,12 +191,12 @@ class World:
             az = wrap_degrees(place.azimuth)
             daz = wrap_degrees(az - pose.pan)
             delev = place.elevation - pose.tilt
-            u, v = camera.u_of(daz), camera.v_of(delev)
+            u, v = pinhole.u_of(daz), pinhole.v_of(delev)
             faces.append(
                 FaceTruth(
                     name=person.name,
                     center=(u, v),
-                    box=camera.face_box(daz, delev, place.distance_m),
+                    box=pinhole.face_box(daz, delev, place.distance_m),
                     in_view=0.0 <= u < width and 0.0 <= v < height,
                     in_reach=limits.pan_min <= az <= limits.pan_max
                     and limits.tilt_min <= place.elevation <= limits.tilt_max,

@@ -1,0 +1,279 @@
+"""People, their face crops and the trained model's metadata in one SQLite file.
+
+Every change is one transaction, so a crash or a kill -9 at any moment leaves a
+person wholly there or wholly absent (SQLite's WAL journal guarantees it). The
+directory is private to the user (0700) and the files 0600. A file that is not
+a sound database is reported and left as it is, never replaced.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import sqlite3
+import threading
+import time
+import unicodedata
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+FILE_NAME = "faces.sqlite3"
+MAX_NAME = 40
+_NAME = re.compile(r"^[^\W\d_]+(?:[ '\-][^\W\d_]+|[' \-])*$")
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS people (
+    id INTEGER PRIMARY KEY,
+    name TEXT NOT NULL,
+    name_key TEXT NOT NULL UNIQUE,
+    created REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS faces (
+    id INTEGER PRIMARY KEY,
+    person_id INTEGER NOT NULL REFERENCES people(id) ON DELETE CASCADE,
+    png BLOB NOT NULL,
+    t REAL NOT NULL,
+    source TEXT NOT NULL,
+    quality REAL NOT NULL
+);
+CREATE INDEX IF NOT EXISTS faces_person ON faces(person_id);
+CREATE TABLE IF NOT EXISTS model (key TEXT PRIMARY KEY, value TEXT NOT NULL);
+"""
+
+
+class FaceDBError(ValueError):
+    """A name, person or database file the face database cannot use; the message names it."""
+
+
+@dataclass(frozen=True)
+class PersonInfo:
+    name: str
+    images: int
+
+
+@dataclass(frozen=True)
+class StoredFace:
+    """One face crop to store: the grey image, where it came from and how good it is."""
+
+    image: np.ndarray
+    source: str = ""
+    quality: float = 0.0
+    t: float = 0.0  # capture time (seconds since the epoch); 0: now
+
+
+def validate_name(name: str) -> str:
+    """The name, stripped and NFC-normalised; FaceDBError if it is not a person's name."""
+    if not isinstance(name, str):
+        raise FaceDBError(f"name {name!r}: must be text")
+    if any(unicodedata.category(c).startswith("C") for c in name):
+        raise FaceDBError(f"name {name!r}: control characters are not allowed")
+    clean = unicodedata.normalize("NFC", name.strip(" "))
+    if not clean:
+        raise FaceDBError("name '': a name needs at least one letter")
+    if len(clean) > MAX_NAME:
+        raise FaceDBError(f"name {clean!r}: longer than {MAX_NAME} characters")
+    if not _NAME.match(clean):
+        raise FaceDBError(
+            f"name {clean!r}: only letters, spaces, hyphens and apostrophes are allowed"
+        )
+    return clean
+
+
+def _key(name: str) -> str:
+    return name.casefold()
+
+
+class FaceDB:
+    """The database in `directory` (created 0700); use as a context manager or close()."""
+
+    def __init__(self, directory: str | os.PathLike[str]):
+        self.directory = Path(directory)
+        self.path = self.directory / FILE_NAME
+        self.directory.mkdir(mode=0o700, parents=True, exist_ok=True)
+        old_umask = os.umask(0o077)  # the -wal and -shm files are created 0600 too
+        try:
+            existed = self.path.exists()
+            # The chart's activities run in their own threads; the lock serialises them.
+            self._db = sqlite3.connect(
+                self.path, isolation_level=None, timeout=10.0, check_same_thread=False
+            )
+            self._lock = threading.RLock()
+            try:
+                self._db.execute("PRAGMA foreign_keys = ON")
+                self._db.execute("PRAGMA journal_mode = WAL")
+                self._db.execute("PRAGMA synchronous = FULL")
+                if existed:
+                    self._check()
+                self._db.executescript(_SCHEMA)
+            except sqlite3.DatabaseError as err:
+                self._db.close()
+                raise self._damaged(err) from None
+        finally:
+            os.umask(old_umask)
+        for path in (self.path, Path(f"{self.path}-wal"), Path(f"{self.path}-shm")):
+            if path.exists():
+                path.chmod(0o600)
+
+    def _check(self) -> None:
+        result = self._db.execute("PRAGMA quick_check").fetchone()[0]
+        if result != "ok":
+            raise sqlite3.DatabaseError(result)
+
+    def _damaged(self, err: Exception) -> FaceDBError:
+        return FaceDBError(
+            f"face database {self.path} is damaged ({err}); it was left untouched: "
+            "move it away to start with an empty database, or restore a backup"
+        )
+
+    def close(self) -> None:
+        self._db.close()
+
+    def __enter__(self) -> FaceDB:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- reading ------------------------------------------------------------------------
+
+    def people(self) -> list[PersonInfo]:
+        rows = self._read(
+            "SELECT p.name, COUNT(f.id) FROM people p LEFT JOIN faces f ON f.person_id = p.id "
+            "GROUP BY p.id ORDER BY p.name_key"
+        )
+        return [PersonInfo(name, n) for name, n in rows]
+
+    def _read(self, query: str, args: tuple = ()) -> list[tuple]:
+        with self._lock:
+            return self._db.execute(query, args).fetchall()
+
+    def names(self) -> list[str]:
+        return [p.name for p in self.people()]
+
+    def find(self, name: str) -> str | None:
+        """The stored spelling of `name` (case ignored), or None."""
+        rows = self._read(
+            "SELECT name FROM people WHERE name_key = ?", (_key(validate_name(name)),)
+        )
+        return rows[0][0] if rows else None
+
+    def faces(self, name: str | None = None) -> tuple[list[np.ndarray], list[str]]:
+        """Every stored crop (of one person, or of all) and whose it is."""
+        query = "SELECT p.name, f.png FROM faces f JOIN people p ON p.id = f.person_id"
+        args: tuple = ()
+        if name is not None:
+            query += " WHERE p.name_key = ?"
+            args = (_key(self._existing(name)),)
+        images, names = [], []
+        for person, png in self._read(query + " ORDER BY f.id", args):
+            images.append(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE))
+            names.append(person)
+        return images, names
+
+    def model_info(self) -> dict:
+        return {k: json.loads(v) for k, v in self._read("SELECT key, value FROM model")}
+
+    # -- changing (each call one transaction) -----------------------------------------------
+
+    def add(
+        self,
+        name: str,
+        faces: Iterable[StoredFace],
+        merge: bool = False,
+        model: dict | None = None,
+    ) -> PersonInfo:
+        """Store a new person (or, with merge, more crops of one) and the model's metadata."""
+        name = validate_name(name)
+        encoded = [(_png(f.image), f.t or time.time(), f.source, float(f.quality)) for f in faces]
+        if not encoded:
+            raise FaceDBError(f"person {name!r}: no face images to store")
+        with self._transaction() as db:
+            row = db.execute("SELECT id, name FROM people WHERE name_key = ?", (_key(name),))
+            found = row.fetchone()
+            if found and not merge:
+                raise FaceDBError(f"person {found[1]!r} is already known (use another name)")
+            if found:
+                person_id, name = found
+            else:
+                person_id = db.execute(
+                    "INSERT INTO people (name, name_key, created) VALUES (?, ?, ?)",
+                    (name, _key(name), time.time()),
+                ).lastrowid
+            db.executemany(
+                "INSERT INTO faces (person_id, png, t, source, quality) VALUES (?, ?, ?, ?, ?)",
+                [(person_id, *e) for e in encoded],
+            )
+            self._set_model(db, model)
+        return next(p for p in self.people() if p.name == name)
+
+    def remove(self, name: str, model: dict | None = None) -> None:
+        with self._transaction() as db:
+            db.execute("DELETE FROM people WHERE name_key = ?", (_key(self._existing(name)),))
+            self._set_model(db, model)
+
+    def rename(self, old: str, new: str) -> None:
+        old, new = self._existing(old), validate_name(new)
+        with self._transaction() as db:
+            taken = self.find(new)
+            if taken is not None and _key(taken) != _key(old):
+                raise FaceDBError(f"cannot rename {old!r}: {taken!r} is already known")
+            db.execute(
+                "UPDATE people SET name = ?, name_key = ? WHERE name_key = ?",
+                (new, _key(new), _key(old)),
+            )
+
+    def set_model(self, model: dict) -> None:
+        with self._transaction() as db:
+            self._set_model(db, model)
+
+    @staticmethod
+    def _set_model(db: sqlite3.Connection, model: dict | None) -> None:
+        if model:
+            db.executemany(
+                "INSERT OR REPLACE INTO model (key, value) VALUES (?, ?)",
+                [(k, json.dumps(v)) for k, v in model.items()],
+            )
+
+    def _existing(self, name: str) -> str:
+        found = self.find(name)
+        if found is None:
+            raise FaceDBError(
+                f"person {name!r} is not known (known: {', '.join(self.names()) or 'nobody'})"
+            )
+        return found
+
+    def _transaction(self):
+        return _Transaction(self._db, self._lock)
+
+
+class _Transaction:
+    """BEGIN IMMEDIATE ... COMMIT, or ROLLBACK on any error."""
+
+    def __init__(self, db: sqlite3.Connection, lock: threading.RLock):
+        self.db = db
+        self.lock = lock
+
+    def __enter__(self) -> sqlite3.Connection:
+        self.lock.acquire()
+        self.db.execute("BEGIN IMMEDIATE")
+        return self.db
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        try:
+            self.db.execute("ROLLBACK" if exc_type else "COMMIT")
+        finally:
+            self.lock.release()
+
+
+def _png(image: np.ndarray) -> bytes:
+    if image.ndim != 2 or image.dtype != np.uint8:
+        raise FaceDBError(f"face image must be a uint8 grey image, got {image.shape} {image.dtype}")
+    ok, buf = cv2.imencode(".png", image)
+    if not ok:
+        raise FaceDBError("face image could not be encoded as PNG")
+    return buf.tobytes()

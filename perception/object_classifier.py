@@ -1,0 +1,309 @@
+"""The object classifier: a random forest on ESF descriptors of views rendered from meshes.
+
+Thesis 5.3: one folder of meshes per class, clouds rendered from many viewpoints,
+ESF per view, a random forest. The trained model is stored with skops (no
+pickle: loading refuses any type that is not a plain scikit-learn/numpy one)
+together with its classes, the ESF and view settings and a hash of the meshes.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import os
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from sklearn.ensemble import RandomForestClassifier
+
+from perception.esf import EsfSettings, esf
+from perception.meshes import Mesh, MeshError, load_mesh, mesh_files, resting_pose
+from perception.render_views import ViewSettings, render_views
+
+FORMAT = "eva-object-model/1"
+# the one type a fitted forest holds beyond skops's default trust (the trees' arrays)
+TRUSTED = ("sklearn.tree._tree.Tree",)
+
+
+class ModelError(ValueError):
+    """A model file or training set that cannot be used; the message names it and why."""
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """The forest's answer for one cloud: best label, its probability, and all of them."""
+
+    label: str
+    probability: float
+    probabilities: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class MeshItem:
+    """One mesh of a training set: its class, file and near-duplicate family."""
+
+    label: str
+    path: Path
+    family: str
+
+
+def mesh_dataset(folder: str | os.PathLike[str]) -> list[MeshItem]:
+    """The meshes of a folder with one sub-folder per class; families from a manifest.csv.
+
+    A `manifest.csv` (in the folder or its parent) with columns `path` and
+    `near_duplicate_family` groups near-duplicate meshes so a split keeps them together.
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        raise ModelError(f"{root}: no such mesh folder")
+    classes = sorted(p for p in root.iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not classes:
+        raise ModelError(f"{root}: no class folders (expected one sub-folder of meshes per class)")
+    families = _families(root)
+    items = []
+    for folder_ in classes:
+        files = mesh_files(folder_)
+        if not files:
+            raise ModelError(f"{folder_}: class folder holds no meshes (.obj, .off, .ply, .stl)")
+        for path in files:
+            key = f"{folder_.name}/{path.name}"
+            items.append(MeshItem(folder_.name, path, families.get(key) or key))
+    return items
+
+
+def _families(root: Path) -> dict[str, str]:
+    for manifest in (root / "manifest.csv", root.parent / "manifest.csv"):
+        if manifest.is_file():
+            with manifest.open(newline="") as f:
+                rows = list(csv.DictReader(f))
+            return {
+                "/".join(Path(r["path"]).parts[-2:]): r.get("near_duplicate_family", "")
+                for r in rows
+                if r.get("path")
+            }
+    return {}
+
+
+def dataset_hash(items: list[MeshItem]) -> str:
+    """SHA-256 over the class names and contents of the meshes (file order independent)."""
+    digest = hashlib.sha256()
+    for item in sorted(items, key=lambda i: (i.label, i.path.name)):
+        digest.update(f"{item.label}/{item.path.name}\n".encode())
+        digest.update(hashlib.sha256(item.path.read_bytes()).digest())
+    return digest.hexdigest()
+
+
+def view_descriptors(
+    mesh: Mesh, views: ViewSettings, settings: EsfSettings, size_m: float | None = 0.2
+) -> tuple[np.ndarray, np.ndarray]:
+    """ESF of every rendered view of a mesh (views x 640) and the points per view.
+
+    The mesh is first scaled to `size_m` and put in its resting pose; None means
+    it already stands on z = 0 at its real size.
+    """
+    placed = mesh if size_m is None else resting_pose(mesh, size_m)
+    clouds = [c for c in render_views(placed, views) if len(c) >= 50]
+    if not clouds:
+        raise MeshError(f"{mesh.name}: no view shows enough of the mesh to describe")
+    features = np.stack([esf(c.points, settings) for c in clouds])
+    return features, np.array([len(c) for c in clouds])
+
+
+@dataclass(frozen=True, eq=False)
+class Descriptors:
+    """ESF of every view of every mesh of a data set; `mesh` indexes `items` per row."""
+
+    items: tuple[MeshItem, ...]
+    X: np.ndarray
+    mesh: np.ndarray
+    points: np.ndarray
+
+    @property
+    def y(self) -> np.ndarray:
+        return np.array([self.items[m].label for m in self.mesh])
+
+    @property
+    def families(self) -> np.ndarray:
+        return np.array([self.items[m].family for m in self.mesh])
+
+
+def describe_dataset(
+    items: list[MeshItem],
+    views: ViewSettings,
+    settings: EsfSettings,
+    cache: str | os.PathLike[str] | None = None,
+    workers: int = 1,
+    progress: Callable[[MeshItem], None] | None = None,
+) -> Descriptors:
+    """Descriptors of all meshes; each mesh's views get their own seed (from its position).
+
+    With `cache`, each mesh's descriptors are kept in an .npz named by a hash of the
+    file and the settings, so re-running an evaluation renders nothing twice.
+    """
+    jobs = [
+        (item.path, ViewSettings(**{**asdict(views), "seed": views.seed + k}), settings, cache)
+        for k, item in enumerate(items)
+    ]
+    if workers > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(workers) as pool:
+            results = list(pool.map(_describe_cached, *zip(*jobs, strict=True)))
+    else:
+        results = []
+        for item, job in zip(items, jobs, strict=True):
+            if progress is not None:
+                progress(item)
+            results.append(_describe_cached(*job))
+    X = np.concatenate([r[0] for r in results])
+    mesh = np.concatenate([np.full(len(r[0]), k) for k, r in enumerate(results)])
+    return Descriptors(tuple(items), X, mesh, np.concatenate([r[1] for r in results]))
+
+
+def _describe_cached(path: Path, views: ViewSettings, settings: EsfSettings, cache):
+    key = None
+    if cache is not None:
+        digest = hashlib.sha256(path.read_bytes())
+        digest.update(repr((asdict(views), asdict(settings))).encode())
+        key = Path(cache) / f"{digest.hexdigest()[:24]}.npz"
+        if key.is_file():
+            with np.load(key) as stored:
+                return stored["X"], stored["points"]
+    X, points = view_descriptors(load_mesh(path), views, settings)
+    if key is not None:
+        key.parent.mkdir(parents=True, exist_ok=True)
+        partial = key.with_suffix(".partial.npz")
+        np.savez(partial, X=X, points=points)
+        os.replace(partial, key)
+    return X, points
+
+
+class ObjectClassifier:
+    """Random forest on ESF vectors, scikit-learn style: configure, `fit(X, y)`, `predict`."""
+
+    def __init__(
+        self,
+        n_estimators: int = 300,
+        max_features: str | float = "sqrt",
+        min_samples_leaf: int = 1,
+        random_state: int = 0,
+        n_jobs: int = 1,
+    ):
+        self.n_estimators = n_estimators
+        self.max_features = max_features
+        self.min_samples_leaf = min_samples_leaf
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    def fit(self, X: np.ndarray, y: np.ndarray) -> ObjectClassifier:
+        X = np.asarray(X, dtype=np.float64)
+        labels = np.asarray(y)
+        if len(np.unique(labels)) < 2:
+            raise ModelError("training needs at least two classes")
+        self.forest_ = RandomForestClassifier(
+            n_estimators=self.n_estimators,
+            max_features=self.max_features,
+            min_samples_leaf=self.min_samples_leaf,
+            random_state=self.random_state,
+            n_jobs=self.n_jobs,
+        ).fit(X, labels)
+        self.classes_ = self.forest_.classes_
+        return self
+
+    def predict_proba(self, X: np.ndarray) -> np.ndarray:
+        return self.forest_.predict_proba(np.asarray(X, dtype=np.float64))
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+
+
+@dataclass(frozen=True, eq=False)
+class ObjectModel:
+    """A trained classifier with what it needs to be used and checked later."""
+
+    classifier: ObjectClassifier
+    esf: EsfSettings
+    views: ViewSettings
+    training_hash: str
+
+    @property
+    def classes(self) -> tuple[str, ...]:
+        return tuple(str(c) for c in self.classifier.classes_)
+
+    def classify(self, points: np.ndarray) -> Prediction:
+        """Label and probability for one object's points (N x 3, metres)."""
+        p = self.classifier.predict_proba(esf(points, self.esf)[None])[0]
+        best = int(np.argmax(p))
+        return Prediction(
+            self.classes[best], float(p[best]), dict(zip(self.classes, map(float, p), strict=True))
+        )
+
+
+def train_model(
+    folder: str | os.PathLike[str],
+    views: ViewSettings | None = None,
+    settings: EsfSettings | None = None,
+    classifier: ObjectClassifier | None = None,
+    progress: Callable[[MeshItem], None] | None = None,
+) -> ObjectModel:
+    """Render, describe and learn every mesh under `folder` (one sub-folder per class)."""
+    views = views or ViewSettings()
+    settings = settings or EsfSettings()
+    items = mesh_dataset(folder)
+    if len({i.label for i in items}) < 2:
+        raise ModelError(f"{folder}: training needs at least two class folders")
+    data = describe_dataset(items, views, settings, progress=progress)
+    fitted = (classifier or ObjectClassifier()).fit(data.X, data.y)
+    return ObjectModel(fitted, settings, views, dataset_hash(items))
+
+
+def save_model(model: ObjectModel, path: str | os.PathLike[str]) -> None:
+    """Write the model (skops format) atomically: a failed save keeps the old file."""
+    import skops.io
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    state = {
+        "format": FORMAT,
+        "forest": model.classifier.forest_,
+        "params": {
+            k: getattr(model.classifier, k)
+            for k in ("n_estimators", "max_features", "min_samples_leaf", "random_state")
+        },
+        "esf": asdict(model.esf),
+        "views": {
+            k: list(v) if isinstance(v, tuple) else v for k, v in asdict(model.views).items()
+        },
+        "training_hash": model.training_hash,
+    }
+    partial = path.with_name(path.name + ".partial")
+    skops.io.dump(state, partial)
+    os.replace(partial, path)
+
+
+def load_model(path: str | os.PathLike[str]) -> ObjectModel:
+    """Read a model saved by `save_model`, refusing files that would run foreign code."""
+    import skops.io
+
+    path = Path(path)
+    if not path.is_file():
+        raise ModelError(f"{path}: no such model file")
+    try:
+        untrusted = skops.io.get_untrusted_types(file=path)
+    except Exception as err:
+        raise ModelError(f"{path}: not an Eva object model ({type(err).__name__}: {err})") from err
+    foreign = [t for t in untrusted if t not in TRUSTED]
+    if foreign:
+        raise ModelError(f"{path}: model holds types that are not trusted: {', '.join(foreign)}")
+    state = skops.io.load(path, trusted=list(untrusted))
+    if not isinstance(state, dict) or state.get("format") != FORMAT:
+        raise ModelError(f"{path}: not an Eva object model (format {FORMAT} expected)")
+    classifier = ObjectClassifier(**state["params"])
+    classifier.forest_ = state["forest"]
+    classifier.classes_ = classifier.forest_.classes_
+    views = {k: tuple(v) if isinstance(v, list) else v for k, v in state["views"].items()}
+    return ObjectModel(
+        classifier, EsfSettings(**state["esf"]), ViewSettings(**views), state["training_hash"]
+    )

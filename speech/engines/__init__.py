@@ -1,0 +1,90 @@
+"""Speech recognisers behind one protocol, chosen by name, and the loop that listens with one.
+
+`make_recognizer("auto", language)` picks vosk when a model is configured or in
+$VOSK_MODEL_PATH, else pocketsphinx, and logs which one runs. `listen` cuts a stream of
+audio chunks into utterances (see `speech.audio.Endpointer`) and decodes each.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import time
+from collections.abc import Iterable, Iterator
+
+import numpy as np
+
+from speech.audio import Endpointer, chunks
+from speech.commands import CommandLanguage
+from speech.engines.base import MAX_ALTERNATIVES, EngineError, Recognizer, understand
+from speech.utterance import Utterance
+
+log = logging.getLogger(__name__)
+
+ENGINES = ("auto", "vosk", "pocketsphinx")
+
+
+def make_recognizer(
+    kind: str,
+    language: CommandLanguage,
+    vosk_model: str | os.PathLike[str] | None = None,
+) -> Recognizer:
+    """The recogniser for a config word, opened; raises EngineError saying why it cannot run."""
+    from speech.engines.pocketsphinx_engine import PocketsphinxRecognizer
+    from speech.engines.vosk_engine import VoskRecognizer, vosk_model_path
+
+    if kind == "auto":
+        path = vosk_model_path(vosk_model)
+        kind = "vosk" if path is not None and path.is_dir() else "pocketsphinx"
+        log.info("speech engine: %s", kind if kind == "pocketsphinx" else f"vosk ({path})")
+    if kind == "vosk":
+        recognizer: Recognizer = VoskRecognizer(vosk_model, language)
+    elif kind == "pocketsphinx":
+        recognizer = PocketsphinxRecognizer(language)
+    else:
+        raise ValueError(f"unknown speech engine {kind!r}; choose one of {', '.join(ENGINES)}")
+    recognizer.open()
+    return recognizer
+
+
+def listen(
+    recognizer: Recognizer,
+    stream: Iterable[np.ndarray],
+    endpointer: Endpointer | None = None,
+    offset: float = 0.0,
+) -> Iterator[Utterance]:
+    """Every utterance in `stream`, with start and end in seconds from `offset`."""
+    for segment in (endpointer or Endpointer()).segments(stream):
+        heard = recognizer.decode(chunks(segment.samples))
+        yield Utterance(
+            heard.text,
+            heard.confidence,
+            heard.alternatives,
+            offset + segment.start,
+            offset + segment.end,
+        )
+
+
+def timed_decode(recognizer: Recognizer, samples: np.ndarray) -> tuple[Utterance, float]:
+    """(utterance, seconds from the last chunk fed to the result): the decoder's latency."""
+    fed = [0.0]
+
+    def feed() -> Iterator[np.ndarray]:
+        for chunk in chunks(samples):
+            fed[0] = time.perf_counter()
+            yield chunk
+
+    utterance = recognizer.decode(feed())
+    return utterance, time.perf_counter() - fed[0]
+
+
+__all__ = [
+    "ENGINES",
+    "MAX_ALTERNATIVES",
+    "EngineError",
+    "Recognizer",
+    "listen",
+    "make_recognizer",
+    "timed_decode",
+    "understand",
+]

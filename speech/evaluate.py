@@ -1,0 +1,124 @@
+"""Scores a recogniser on a manifest of WAV files: intents right, false commands, speed.
+
+The manifest is CSV with at least the columns `file,transcript` (more are ignored); files
+are relative to the manifest's folder. The expected intent is the command language applied
+to the transcript; a transcript that is no command must yield no intent.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from speech.audio import SAMPLE_RATE, read_wav
+from speech.commands import CommandLanguage
+from speech.engines import Recognizer, timed_decode, understand
+from speech.utterance import Intent
+
+
+@dataclass(frozen=True)
+class SpeechScores:
+    """The figures of one evaluation (see `evaluate`); `as_json` is the CLI's JSON."""
+
+    utterances: int
+    commands: int
+    intent_accuracy: float
+    false_commands: int
+    rtf: float
+    latency_ms_p95: float
+    non_commands: int = 0
+    errors: tuple[str, ...] = field(default=(), compare=False)
+
+    def as_json(self) -> dict:
+        scores = asdict(self)
+        return {
+            key: scores[key]
+            for key in (
+                "utterances",
+                "commands",
+                "intent_accuracy",
+                "false_commands",
+                "rtf",
+                "latency_ms_p95",
+            )
+        }
+
+
+def read_manifest(path: str | Path) -> list[tuple[Path, str]]:
+    """(audio file, transcript) rows of a manifest; ValueError naming what is wrong."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"manifest {str(path)!r} does not exist")
+    with path.open(encoding="utf-8", newline="") as file:
+        reader = csv.DictReader(file)
+        missing = {"file", "transcript"} - set(reader.fieldnames or ())
+        if missing:
+            raise ValueError(
+                f"manifest {str(path)!r} lacks the column(s) {', '.join(sorted(missing))}"
+            )
+        return [(path.parent / row["file"], row["transcript"] or "") for row in reader]
+
+
+def same_intent(a: Intent | None, b: Intent | None) -> bool:
+    """Equal name and slots; slot values compared without case, which speech does not have."""
+    if a is None or b is None:
+        return a is b
+    fold = lambda slots: {k: v.casefold() for k, v in slots.items()}  # noqa: E731
+    return a.name == b.name and fold(a.slots) == fold(b.slots)
+
+
+def evaluate(
+    manifest: str | Path,
+    recognizer: Recognizer,
+    language: CommandLanguage,
+    threshold: float = 0.0,
+    progress: Callable[[int, int], None] | None = None,
+) -> SpeechScores:
+    """Decode every file of `manifest` as one utterance and score the intents.
+
+    rtf is decoder CPU time over audio time (one core, whatever else runs on the machine);
+    latency is wall time from the last audio chunk fed to the utterance being ready.
+    """
+    rows = read_manifest(manifest)
+    commands = right = non_commands = false = 0
+    cpu = audio_s = 0.0
+    latencies: list[float] = []
+    errors: list[str] = []
+    for i, (file, transcript) in enumerate(rows):
+        samples = read_wav(file)
+        audio_s += len(samples) / SAMPLE_RATE
+        started = time.process_time()
+        utterance, latency = timed_decode(recognizer, samples)
+        cpu += time.process_time() - started
+        latencies.append(latency)
+        got = understand(utterance, language, threshold)
+        expected = language.parse(transcript)
+        if expected is not None:
+            commands += 1
+            right += same_intent(got, expected)
+            if not same_intent(got, expected):
+                errors.append(f"{file.name}: {transcript!r} heard as {utterance.text!r}")
+        else:
+            non_commands += 1
+            if got is not None:
+                false += 1
+                errors.append(
+                    f"{file.name}: {transcript!r} taken for {got.name} ({utterance.text!r})"
+                )
+        if progress is not None:
+            progress(i + 1, len(rows))
+    return SpeechScores(
+        utterances=len(rows),
+        commands=commands,
+        intent_accuracy=right / commands if commands else float("nan"),
+        false_commands=false,
+        rtf=cpu / audio_s if audio_s else float("nan"),
+        latency_ms_p95=float(np.percentile(latencies, 95) * 1000) if latencies else float("nan"),
+        non_commands=non_commands,
+        errors=tuple(errors),
+    )

@@ -1,0 +1,136 @@
+"""The long-running activities of the chart, built for one run each.
+
+Each builder takes the robot, the frames the activity may take and the command's
+slots, and returns `run(cancelled) -> sentence | None`: what Eva says when the
+activity has finished by itself (following never does).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable, Mapping
+
+from facedb import FaceDBError, validate_name
+from hardware.frame_feed import Subscription
+from hardware.protocols import DeviceError
+from states.classify_object import ClassifyObject, FindObject
+from states.follow_face import FollowFace
+from states.frame_clock import FrameClock, FrameSynchronisedDepth
+from states.learn_person import LearnPerson, who_am_i
+from states.robot import Robot
+
+# Frames "who am I" looks at: enough to outvote a blink, short enough to feel instant.
+WHO_AM_I_FRAMES = 5
+
+Run = Callable[[threading.Event], "str | None"]
+
+
+def follow(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
+    activity = FollowFace(
+        head=robot.head,
+        geometry=robot.geometry,
+        detector=robot.detector,
+        frames=frames,
+        settings=robot.follow,
+        on_step=robot.on_follow_step,
+        name_of=robot.people.namer() if robot.people is not None else None,
+        target_name=slots.get("name"),
+    )
+
+    def run(cancelled: threading.Event) -> None:
+        activity.run(cancelled)
+
+    return run
+
+
+def classify(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
+    """What is this (no slot) or find <object>: answers with a sentence."""
+
+    def run(cancelled: threading.Event) -> str | None:
+        if robot.depth is None or robot.objects is None:
+            raise DeviceError("depth camera", "none is configured", fix="set objects.depth")
+        clock = FrameClock(frames, cancelled, start=robot.clock.now())
+        look = ClassifyObject(
+            FrameSynchronisedDepth(robot.depth, clock), robot.objects.model(), head=robot.head
+        )
+        if "object" not in slots:
+            answer = look.look(cancelled)
+            return answer.sentence() + "." if answer is not None else None
+        finder = FindObject(slots["object"], look, robot.head, clock)
+        answer = finder.find(cancelled)
+        return finder.sentence(answer) + "." if answer is not None else None
+
+    return run
+
+
+def learn(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
+    """learn person <name>: collect crops, train, store; a known name gets more images."""
+    people = robot.people
+    name = slots.get("person", "")
+
+    def run(cancelled: threading.Event) -> str | None:
+        if people is None:
+            raise DeviceError("face database", "none is open")
+        if not name:
+            return "Please tell me your name: say learn person and your name."
+        try:
+            validate_name(name)
+        except FaceDBError as err:
+            return f"I cannot take that name: {err}."
+        merge = people.knows(name)
+        activity = LearnPerson(
+            name,
+            people.db,
+            robot.detector,
+            _Unclosed(frames),
+            method=people.settings.method,
+            merge=merge,
+            settings=people.settings.learn,
+        )
+        result = activity.run(cancelled)
+        if cancelled.is_set() or not result.added:
+            return None if cancelled.is_set() else f"I could not see your face well, {name}."
+        people.learned(result.recognizer)
+        return (
+            f"Nice to meet you, {name}."
+            if not merge
+            else f"Thank you, {name}, I know you better now."
+        )
+
+    return run
+
+
+def identify(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
+    """who am I: the majority answer over a few frames."""
+
+    def run(cancelled: threading.Event) -> str | None:
+        taken = []
+        while len(taken) < WHO_AM_I_FRAMES and (frame := frames.next(cancelled)) is not None:
+            taken.append(frame)
+        if cancelled.is_set():
+            return None
+        recognizer = robot.people.recognizer if robot.people is not None else None
+        return who_am_i(taken, robot.detector, recognizer).reply
+
+    return run
+
+
+class _Unclosed:
+    """The activity's frames, handed on without letting it close them: the chart does."""
+
+    def __init__(self, frames: Subscription):
+        self._frames = frames
+
+    def next(self, cancelled: threading.Event):
+        return self._frames.next(cancelled)
+
+    def close(self) -> None:
+        pass
+
+
+BUILDERS: dict[str, Callable[[Robot, Subscription, Mapping[str, str]], Run]] = {
+    "follow_face": follow,
+    "classify_object": classify,
+    "learn_person": learn,
+    "who_am_i": identify,
+}

@@ -1,0 +1,166 @@
+"""`eva objects ...`, `eva eval segmentation` and `eva eval objects` on data the tests build."""
+
+import json
+
+import numpy as np
+import pytest
+
+from app.cli import main
+from perception.pointcloud import Cloud, write_pcd
+from perception.procedural_objects import make_object
+from tests.test_pointcloud import write_obj
+
+
+def sphere_cloud(n=2000, centre=(0.0, 0.0, 0.8), r=0.04, seed=0):
+    p = np.random.default_rng(seed).normal(size=(n, 3))
+    return np.asarray(centre) + r * p / np.linalg.norm(p, axis=1, keepdims=True)
+
+
+def labelled_scene(seed=0) -> Cloud:
+    """A table (label 1) seen from above with two separate balls on it (labels 20, 30)."""
+    rng = np.random.default_rng(seed)
+    xz = rng.uniform([-0.4, 0.5], [0.4, 1.2], size=(20_000, 2))
+    table = np.column_stack([xz[:, 0], np.full(len(xz), 0.3), xz[:, 1]])
+    balls = [
+        sphere_cloud(3000, (x, 0.25, 0.8), 0.05, seed + k) for k, x in enumerate((-0.15, 0.15))
+    ]
+    balls = [b[b[:, 1] < 0.3] for b in balls]  # above the table top (camera y points down)
+    points = np.vstack([table, *balls])
+    labels = np.concatenate(
+        [np.full(len(table), 1), np.full(len(balls[0]), 20), np.full(len(balls[1]), 30)]
+    )
+    return Cloud(points.astype(np.float32), labels=labels.astype(np.uint32))
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_esf_json_has_640_values_points_and_time(tmp_path, capsys):
+    write_pcd(Cloud(sphere_cloud()), tmp_path / "s.pcd")
+    code, out, _ = run(capsys, "objects", "esf", str(tmp_path / "s.pcd"), "--seed", "3", "--json")
+    result = json.loads(out)
+    assert code == 0 and set(result) == {"esf", "points", "ms"}
+    assert len(result["esf"]) == 640 and result["points"] == 2000
+    assert sum(result["esf"]) == pytest.approx(1.0) and result["ms"] > 0
+
+
+def test_segment_json_names_the_plane_segments_and_the_front_one(tmp_path, capsys):
+    write_pcd(labelled_scene(), tmp_path / "scene.pcd")
+    code, out, _ = run(capsys, "objects", "segment", str(tmp_path / "scene.pcd"), "--json")
+    result = json.loads(out)
+    assert code == 0 and len(result["segments"]) == 2 and result["front"] in (0, 1)
+    assert result["plane"]["points"] > 19_000
+
+
+def test_eval_segmentation_scores_labelled_clouds(tmp_path, capsys):
+    for k in range(2):
+        write_pcd(labelled_scene(k), tmp_path / f"scene{k}.pcd")
+    code, out, _ = run(
+        capsys,
+        "eval",
+        "segmentation",
+        "--clouds",
+        str(tmp_path),
+        "--json",
+        str(tmp_path / "r.json"),
+    )
+    result = json.loads(out)
+    assert code == 0 and result == json.loads((tmp_path / "r.json").read_text())
+    assert set(result) == {"clouds", "objects", "mean_object_iou"}
+    assert (result["clouds"], result["objects"]) == (2, 4) and result["mean_object_iou"] > 0.8
+
+
+@pytest.fixture(scope="module")
+def mesh_dir(tmp_path_factory):
+    root = tmp_path_factory.mktemp("meshes")
+    for kind in ("ball", "box"):
+        (root / kind).mkdir()
+        for instance in (0, 1):
+            write_obj(make_object(kind, instance), root / kind / f"{kind}{instance}.obj")
+    return root
+
+
+@pytest.fixture(scope="module")
+def trained(mesh_dir, tmp_path_factory):
+    folder = tmp_path_factory.mktemp("model")
+    model = folder / "m.skops"
+    code = main(
+        [
+            "objects",
+            "train",
+            str(mesh_dir),
+            "--views",
+            "4",
+            "--out",
+            str(model),
+            "--data-dir",
+            str(folder),
+        ]
+    )
+    assert code == 0
+    return model
+
+
+def test_train_then_classify_a_cloud(trained, tmp_path, capsys):
+    model = trained
+    assert model.is_file()
+    write_pcd(labelled_scene(), tmp_path / "scene.pcd")
+    code, out, _ = run(
+        capsys, "objects", "classify", str(tmp_path / "scene.pcd"), "--model", str(model), "--json"
+    )
+    answer = json.loads(out)
+    assert code == 0 and answer["label"] == "ball" and answer["points"] > 500
+
+
+def test_eval_objects_json_has_exactly_the_documented_keys(mesh_dir, tmp_path, capsys):
+    code, out, _ = run(
+        capsys,
+        "eval",
+        "objects",
+        "--meshes",
+        str(mesh_dir),
+        "--views",
+        "4",
+        "--split",
+        "instances",
+        "--seeds",
+        "2",
+        "--plot",
+        str(tmp_path / "c.png"),
+    )
+    result = json.loads(out)
+    assert code == 0
+    assert set(result) == {
+        "accuracy",
+        "mean_class_accuracy",
+        "per_class",
+        "esf_ms",
+        "points_per_view",
+    }
+    assert set(result["per_class"]) == {"ball", "box"} and result["mean_class_accuracy"] > 0.8
+    assert (tmp_path / "c.png").stat().st_size > 1000
+
+
+def test_bad_input_fails_with_one_clear_message(tmp_path, capsys):
+    write_pcd(Cloud(sphere_cloud()), tmp_path / "s.pcd", "binary")
+    data = (tmp_path / "s.pcd").read_bytes()
+    (tmp_path / "cut.pcd").write_bytes(data[:-500])
+    code, _, err = run(capsys, "objects", "esf", str(tmp_path / "cut.pcd"))
+    assert code == 2 and "cut.pcd" in err and err.count("\n") == 1
+    (tmp_path / "empty" / "mug").mkdir(parents=True)
+    code, _, err = run(capsys, "objects", "train", str(tmp_path / "empty"))
+    assert code == 2 and "holds no meshes" in err
+    code, _, err = run(capsys, "eval", "objects", "--meshes", str(tmp_path), "--train-meshes", "x")
+    assert code == 2 and "either --meshes" in err
+
+
+def test_cloud_of_one_plane_is_no_object(tmp_path, capsys, trained):
+    plane = labelled_scene()
+    write_pcd(plane.select(plane.labels == 1), tmp_path / "table.pcd")
+    code, out, _ = run(
+        capsys, "objects", "classify", str(tmp_path / "table.pcd"), "--model", str(trained)
+    )
+    assert code == 0 and out.strip() == "I can't find an object in front of me"
