@@ -6,9 +6,11 @@ from __future__ import annotations
 import contextlib
 import io
 import itertools
+import tempfile
 import threading
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 from app.config import Config, set_value
 from app.devices import build
@@ -16,6 +18,9 @@ from app.session import SimulatedSession
 from speech.command_file import TimedCommand
 from speech.commands import english
 
+# Said once, first: a visitor is enrolled (enrolling on every round would grow the
+# database, which is data, not a leak).
+FIRST = ("look ahead", "learn person Visitor")
 # One round of what visitors say; every command the chart knows appears.
 ROUND = (
     "hello",
@@ -23,9 +28,12 @@ ROUND = (
     "how are you",
     "follow me",
     "stop",
+    "who am i",
     "look left",
     "look right",
     "what is the weather like",
+    "look down",
+    "what is this",
     "look ahead",
     "sleep",
     "stop",
@@ -47,16 +55,20 @@ class SoakSchedule:
     """Commands every GAP_S simulated seconds until the wall-clock deadline, then goodbye."""
 
     def __init__(self, minutes: float, on_warm: Callable[[], None]):
-        self._deadline = time.monotonic() + minutes * 60.0
-        self._warm_at = time.monotonic() + minutes * 60.0 * WARM_UP_FRACTION
+        self._minutes = minutes
+        self._deadline: float | None = None  # set when the session asks first: after start
+        self._warm_at: float | None = None
         self._on_warm = on_warm
-        self._texts = itertools.cycle(ROUND)
+        self._texts = itertools.chain(FIRST, itertools.cycle(ROUND))
         self._next_t = 1.0
         self._finished = False
         self.count = 0
         self.last_t = 0.0
 
     def due(self, now: float) -> Iterator[tuple[float, TimedCommand]]:
+        if self._deadline is None:
+            self._deadline = time.monotonic() + self._minutes * 60.0
+            self._warm_at = time.monotonic() + self._minutes * 60.0 * WARM_UP_FRACTION
         if self._warm_at is not None and time.monotonic() >= self._warm_at:
             self._warm_at = None
             self._on_warm()
@@ -74,7 +86,12 @@ class SoakSchedule:
         return self._finished
 
 
-def soak(config: Config, minutes: float) -> dict:
+def soak(config: Config, minutes: float, data: Path | None = None) -> dict:
+    """Run the soak; `data` is the data directory, by default a temporary one, so the
+    visitors it enrolls never join the user's own people."""
+    if data is None:
+        with tempfile.TemporaryDirectory(prefix="eva-soak-") as temporary:
+            return soak(config, minutes, Path(temporary))
     set_value(config, "speaker.kind", "transcript")
     start = {}
 
@@ -82,7 +99,7 @@ def soak(config: Config, minutes: float) -> dict:
         start["rss"] = rss_mb()
 
     schedule = SoakSchedule(minutes, warm)
-    built = build(config, simulated=True)
+    built = build(config, simulated=True, data=data)
     session = SimulatedSession(built.robot, built.world, english(), schedule)
     start["threads"] = threading.active_count()  # idle, as at the end
     started = time.monotonic()

@@ -12,3 +12,16 @@ def _private_data_dir(tmp_path_factory):
     patch.setenv("EVA_DATA_DIR", str(path))
     yield path
     patch.undo()
+
+
+@pytest.fixture
+def data_dir_with_models(tmp_path, _private_data_dir):
+    """A fresh data directory (no people) holding the object models trained so far in this
+    run, so a test that enrolls people need not train the built-in objects again."""
+    import shutil
+
+    data = tmp_path / "data"
+    data.mkdir()
+    if (_private_data_dir / "objects").is_dir():
+        shutil.copytree(_private_data_dir / "objects", data / "objects")
+    return data

@@ -1,7 +1,7 @@
 """The soak run: its schedule covers every command, and a short run ends cleanly."""
 
 from app.config import load_config
-from app.soak import ROUND, SoakSchedule, soak
+from app.soak import FIRST, ROUND, SoakSchedule, soak
 
 
 def test_schedule_cycles_commands_and_ends_with_goodbye():
@@ -10,12 +10,12 @@ def test_schedule_cycles_commands_and_ends_with_goodbye():
     texts = [command.text for _, command in schedule.due(1000.0)]
     assert texts == ["goodbye"] and schedule.exhausted and warmed
     schedule = SoakSchedule(minutes=10.0, on_warm=lambda: None)
-    texts = [command.text for _, command in schedule.due(2.5 * len(ROUND))]
-    assert texts == list(ROUND)
+    texts = [command.text for _, command in schedule.due(2.5 * (len(FIRST) + len(ROUND)))]
+    assert texts == list(FIRST) + list(ROUND)
 
 
-def test_short_soak_ends_without_errors_or_leaked_threads():
-    figures = soak(load_config(None), minutes=0.1)
+def test_short_soak_ends_without_errors_or_leaked_threads(data_dir_with_models):
+    figures = soak(load_config(None), minutes=0.1, data=data_dir_with_models)
     assert figures["exit"] == "end"
     assert figures["errors"] == 0
     assert figures["threads_end"] == figures["threads_start"]
