@@ -1,4 +1,4 @@
-"""Recording a simulated session and replaying it gives the same report; bad folders fail clearly."""
+"""Recording a simulated session and replaying it gives the same report; bad folders fail."""
 
 import json
 import subprocess
