@@ -18,7 +18,7 @@ from app.capture import CaptureThread, PipelineMeter
 from app.overlay import VideoSink, annotate
 from app.recording import Recorder, truth_dict
 from app.report import FollowMeter
-from app.status import StatusBoard
+from app.status import Person, StatusBoard, thumbnail
 from hardware.protocols import Frame, HeadPose
 from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
@@ -64,7 +64,7 @@ class Session:
         self.video = video
         self.max_s = max_s
         self.log = SessionLog()
-        self._names: tuple[str, ...] = ()
+        self._names: tuple[str, ...] | None = None  # None: not looked up yet
         self.chart: EvaChart | None = None
         self._step: FollowStep | None = None
         robot.on_follow_step = self._on_follow_step
@@ -100,7 +100,19 @@ class Session:
         if names != self._names:
             self._names = names
             self.language = self.language.with_slot_values("name", names)
+            self._show_people()
         return self.language
+
+    def _show_people(self) -> None:
+        """The enrolled people, each with a thumbnail of a stored crop, for the dashboard."""
+        people = self.robot.people
+        if self.status is None or people is None:
+            return
+        shown = []
+        for name in self._names:
+            crops, _ = people.db.faces(name)
+            shown.append(Person(name, thumbnail(crops[0]) if crops else None))
+        self.status.set_people(shown)
 
     def _deliver_due(self, now: float) -> None:
         typed = self.status.due(now) if self.status is not None else ()
@@ -145,6 +157,8 @@ class LockstepSession(Session):
 
     def run(self) -> EvaChart:
         self.chart = chart = EvaChart(self.robot)
+        if not chart.is_terminated:  # start failed: the devices are released already
+            self._language()  # the grammar and the dashboard know who is enrolled
         following = False
         while not chart.is_terminated:
             self._deliver_due(self.now())
@@ -245,6 +259,8 @@ class LiveSession(Session):
     def run(self) -> EvaChart:
         t0 = time.monotonic()
         self.chart = chart = EvaChart(self.robot)
+        if not chart.is_terminated:  # start failed: the devices are released already
+            self._language()  # the grammar and the dashboard know who is enrolled
         capture = CaptureThread(self._read, self.robot.frames, self.meter, self.period_s)
         if not chart.is_terminated:
             capture.start()

@@ -76,6 +76,7 @@ def following_session(follow_s: float, board: StatusBoard | None, paced: bool = 
     """A session that follows for `follow_s` simulated seconds; (session, follow-step times)."""
     config = load_config(None)
     set_value(config, "speaker.kind", "transcript")
+    set_value(config, "objects.depth", "none")  # no table: nothing to train at start
     built = build(config, simulated=True)
     commands = [TimedCommand(1.0, "follow me", 0), TimedCommand(1.0 + follow_s, "goodbye", 0)]
     schedule = CommandSchedule(commands)

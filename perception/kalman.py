@@ -13,7 +13,6 @@ from perception.geometry import Box
 # Thesis 4.3: Q = 0.01 I; R = 6.5 px standard deviation squared on each corner coordinate.
 THESIS_Q = 0.01
 THESIS_R = 6.5**2
-THESIS_DT = 0.040
 
 
 class BoxKalman:

@@ -16,37 +16,7 @@ import cv2
 import numpy as np
 
 from perception.geometry import Box
-from perception.tracker import BoxTracker
-
-# HSV bins: hue, saturation, value. Value matters for dark hair seen from behind.
-BINS = (8, 8, 4)
-RANGES = [0, 180, 0, 256, 0, 256]
-
-
-def counts(hsv: np.ndarray, box: Box) -> np.ndarray | None:
-    """HSV histogram (pixel counts) inside box, or None when the box lies off the image."""
-    h, w = hsv.shape[:2]
-    x1, y1 = max(int(box.x1), 0), max(int(box.y1), 0)
-    x2, y2 = min(int(box.x2), w), min(int(box.y2), h)
-    if x2 - x1 < 2 or y2 - y1 < 2:
-        return None
-    return cv2.calcHist([hsv[y1:y2, x1:x2]], [0, 1, 2], None, BINS, RANGES)
-
-
-def normalised(hist: np.ndarray) -> np.ndarray:
-    total = float(hist.sum())
-    return hist / total if total > 0 else hist
-
-
-def histogram(hsv: np.ndarray, box: Box) -> np.ndarray | None:
-    """Normalised HSV histogram inside box, or None when the box lies off the image."""
-    hist = counts(hsv, box)
-    return normalised(hist) if hist is not None else None
-
-
-def bhattacharyya(p: np.ndarray, q: np.ndarray) -> float:
-    """Bhattacharyya coefficient of two normalised histograms: 1 identical, 0 disjoint."""
-    return float(np.sum(np.sqrt(p * q)))
+from perception.tracker import BoxTracker, bhattacharyya, counts, histogram, normalised
 
 
 class ParticleTracker(BoxTracker):
@@ -120,6 +90,8 @@ class ParticleTracker(BoxTracker):
             return None
         weights /= weights.sum()
         mean = weights @ states
+        self.spread_ = float(np.sqrt(weights @ ((states[:, :2] - mean[:2]) ** 2).sum(1)) / mean[2])
+        self.ess_ = float(1.0 / (weights**2).sum())
         self._states = states[self._resample(weights)]
         box = self._box_of(mean)
         hist = histogram(hsv, self._model_region(box))
@@ -139,7 +111,10 @@ class ParticleTracker(BoxTracker):
             self.scale_sigma * width,
         ]
         moved = states + noise
-        moved[:, 2] = np.maximum(moved[:, 2], 4.0)
+        # A face keeps its size while undetected; left free, the width random-walks
+        # until the box covers the head and its surroundings alike.
+        grow = 1.0 + self.scale_tolerance
+        moved[:, 2] = np.clip(moved[:, 2], max(self._width, 4.0), self._width * grow)
         return moved
 
     def _model_region(self, box: Box) -> Box:

@@ -6,15 +6,20 @@ the enrolled names, predictions can be UNKNOWN (a face, but nobody enrolled: its
 distance to every enrolled face exceeds `threshold_`, learned from the enrolled
 data) and NO_FACE (the crop holds no face by the frontal cascade).
 
-Choices measured on AT&T (benchmarks/bench_faces.py): training on every crop and
-its mirror image; LBPH with radius 2; Eigenfaces on slightly blurred crops;
-Fisherfaces compared by cosine distance in their subspace (OpenCV's Euclidean
-nearest neighbour is worse there).
+Choices measured on AT&T (benchmarks/bench_faces.py): comparing with every crop and
+its mirror image; Eigenfaces on slightly blurred crops; Fisherfaces compared by
+cosine distance in their subspace (OpenCV's Euclidean nearest neighbour is worse
+there). LBPH is computed here rather than by cv2.face (radius 2, uniform patterns, 8x8
+cells, Hellinger distance): OpenCV yields LBP histograms only from train() and
+compares a query with each training crop in a loop, which made enrollment and
+prediction too slow; vectorised, a batch of crops is a few whole-array operations
+and a query one matrix product.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -22,6 +27,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from threadpoolctl import ThreadpoolController
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +35,7 @@ METHODS = ("eigen", "fisher", "lbph")
 UNKNOWN = "Unknown"
 NO_FACE = "No face"
 THRESHOLD_QUERIES = 200
+NEIGHBOURS = 8  # LBP samples per pixel
 
 
 @dataclass(frozen=True)
@@ -81,16 +88,19 @@ class FaceRecognizer:
             self.method_ = "eigen"
         group = np.arange(len(images))
         # Mirror images double the training data, but make OpenCV's LDA collapse (AT&T: 0.41).
-        if self.mirror and self.method_ != "fisher":
+        # LBPH compares the query's mirror image instead: the same distances, half the gallery.
+        if self.mirror and self.method_ == "eigen":
             images = np.concatenate([images, images[:, :, ::-1]])
             labels, group = np.concatenate([labels, labels]), np.concatenate([group, group])
         self.labels_ = labels
         self.shape_ = images.shape[1:]
-        self.model_ = _create(self.method_)
-        self.model_.train(list(self._prepare(images)), labels.astype(np.int32))
         if self.method_ == "lbph":
-            self.features_ = _sqrt_histograms(self.model_.getHistograms())
+            self.model_ = LBPHistograms()
+            self.mirror_columns_ = self.model_.mirror_columns() if self.mirror else None
+            self.features_ = self.model_.transform(images)
         else:
+            self.model_ = _create(self.method_)
+            self.model_.train(list(self._prepare(images)), labels.astype(np.int32))
             self.mean_ = self.model_.getMean().reshape(1, -1)
             self.components_ = self.model_.getEigenVectors()
             self.features_ = self._features(images)
@@ -108,12 +118,13 @@ class FaceRecognizer:
         enrolled crop looks like; its distance to its own person's other crops is what a
         known face looks like. With one person only the latter exists.
         """
-        # At most THRESHOLD_QUERIES crops ask (evenly spread): the all-pairs distances of
-        # 1000 LBP histograms would cost seconds, and a few hundred fix a quantile well.
+        # At most THRESHOLD_QUERIES crops ask (evenly spread): all-pairs distances among
+        # a thousand crops would dominate enrollment, and a few hundred fix a quantile well.
         queries = np.unique(
             np.linspace(0, len(labels) - 1, min(len(labels), THRESHOLD_QUERIES)).astype(int)
         )
-        distances = self._distances(self.features_[queries], self.features_)
+        with _one_blas_thread():
+            distances = self._distances(self.features_[queries], self.features_)
         same = labels[queries, None] == labels[None, :]
         own = group[queries, None] == group[None, :]  # itself and its mirror image
         genuine = np.where(same & ~own, distances, np.inf).min(axis=1)
@@ -156,7 +167,8 @@ class FaceRecognizer:
             raise ValueError("the face recognizer is not trained yet (call fit first)")
         if images.shape[1:] != self.shape_:
             raise ValueError(f"crops must be {self.shape_}, got {images.shape[1:]}")
-        d = self._distances(self._features(images), self.features_)
+        with _one_blas_thread():
+            d = self._distances(self._features(images), self.features_)
         if self.method_ == "eigen":
             # Training crops lie in the face space, a query need not: its distance from the
             # space (the same for every training crop) completes the Euclidean distance, so a
@@ -175,11 +187,7 @@ class FaceRecognizer:
     def _features(self, images: np.ndarray) -> np.ndarray:
         """Points compared by _distances: subspace coordinates, or root LBP histograms."""
         if self.method_ == "lbph":
-            # cv2.face computes LBP histograms only inside train(): a throwaway model on
-            # the query crops yields theirs in one call.
-            probe = _create("lbph")
-            probe.train(list(images), np.zeros(len(images), np.int32))
-            return _sqrt_histograms(probe.getHistograms())
+            return self.model_.transform(images)
         flat = self._prepare(images).reshape(len(images), -1).astype(np.float64)
         return (flat - self.mean_) @ self.components_
 
@@ -192,22 +200,150 @@ class FaceRecognizer:
             a = a / np.maximum(np.linalg.norm(a, axis=1, keepdims=True), 1e-12)
             b = b / np.maximum(np.linalg.norm(b, axis=1, keepdims=True), 1e-12)
             return 1.0 - a @ b.T
-        # Euclidean; for LBPH on root histograms this is the Hellinger distance, which ranks
-        # like OpenCV's chi-square but costs one matrix product instead of a loop.
+        if self.method_ == "lbph":
+            # Hellinger distance, ranking like OpenCV's chi-square at one matrix product: the
+            # root histograms all have squared norm `cells`. (b @ a.T).T is BLAS's fast path.
+            cells = self.model_.grid**2
+            similarity = (b @ a.T).T
+            if self.mirror_columns_ is not None:
+                similarity = np.maximum(similarity, (b @ a[:, self.mirror_columns_].T).T)
+            return np.sqrt(np.maximum(2.0 * (cells - similarity), 0.0))
         sq = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T
         return np.sqrt(np.maximum(sq, 0.0))
+
+
+@lru_cache(maxsize=1)
+def _blas() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
+def _one_blas_thread():
+    """Run the products below on one BLAS thread.
+
+    They are small (a few queries against hundreds of crops): OpenBLAS's threads cost more
+    than they save, and with the other core busy a single-face query took 20 ms, not 1.
+    """
+    return _blas().limit(limits=1, user_api="blas")
 
 
 def _create(method: str):
     if method == "eigen":
         return cv2.face.EigenFaceRecognizer_create()
-    if method == "fisher":
-        return cv2.face.FisherFaceRecognizer_create()
-    return cv2.face.LBPHFaceRecognizer_create(radius=2, neighbors=8, grid_x=8, grid_y=8)
+    return cv2.face.FisherFaceRecognizer_create()
 
 
-def _sqrt_histograms(histograms: Sequence[np.ndarray]) -> np.ndarray:
-    return np.sqrt(np.stack([h.ravel() for h in histograms]).astype(np.float32))
+class LBPHistograms:
+    """Root (square-rooted) spatial histograms of uniform LBP codes, radius `radius`, 8 neighbours.
+
+    Each of the grid x grid cells holds a normalised histogram of the 58 uniform
+    patterns plus one bin for all others (the u2 mapping: fewer, better-filled bins than
+    all 256 codes). Every cell sums to 1 before the square root, so every feature vector
+    has squared norm grid**2 and the Hellinger distance between two is one dot product.
+    """
+
+    def __init__(self, radius: int = 2, grid: int = 8):
+        self.radius = radius
+        self.grid = grid
+
+    @property
+    def bins(self) -> int:
+        return int(_uniform_bins().max()) + 1
+
+    def transform(self, images: np.ndarray) -> np.ndarray:
+        """Features, one row per crop, of a (n, h, w) uint8 batch."""
+        n, h, w = images.shape
+        r = self.radius
+        if min(h, w) <= 2 * r + self.grid:
+            raise ValueError(f"LBP needs crops larger than {2 * r + self.grid} pixels, got {h}x{w}")
+        codes = _uniform_bins()[self._codes(images)]
+        rows, cols = _cells(h - 2 * r, self.grid), _cells(w - 2 * r, self.grid)
+        cell = (rows[:, None] * self.grid + cols[None, :]).ravel()
+        cells = self.grid * self.grid
+        index = (np.arange(n)[:, None] * cells + cell[None, :]) * self.bins
+        index = index + codes.reshape(n, -1)
+        counts = np.bincount(index.ravel(), minlength=n * cells * self.bins)
+        counts = counts.reshape(n, cells, self.bins).astype(np.float32)
+        counts /= counts.sum(axis=2, keepdims=True)
+        return np.sqrt(counts).reshape(n, -1)
+
+    def mirror_columns(self) -> np.ndarray:
+        """Columns that turn a crop's features into those of its mirror image: f[:, cols]."""
+        g = self.grid
+        code_of = np.array([_mirror_code(c) for c in range(256)])
+        bin_of_mirror = np.zeros(self.bins, int)
+        bin_of_mirror[_uniform_bins()] = _uniform_bins()[code_of]
+        source = np.empty(g * g * self.bins, int)
+        for gy in range(g):
+            for gx in range(g):
+                dest, src = (gy * g + gx) * self.bins, (gy * g + g - 1 - gx) * self.bins
+                source[dest + bin_of_mirror] = src + np.arange(self.bins)
+        return source
+
+    def _codes(self, images: np.ndarray) -> np.ndarray:
+        """The 8-bit LBP code of every pixel at least `radius` from the border."""
+        n, h, w = images.shape
+        r = self.radius
+        centre = images[:, r : h - r, r : w - r]
+        codes = np.zeros(centre.shape, np.uint8)
+        # Stacked crops form one tall image: a kernel reaching `radius` rows across a seam
+        # only touches the border rows that are cut away afterwards.
+        tall = images.reshape(n * h, w).astype(np.float32)
+        centre_f = centre.astype(np.float32)
+        for bit in range(NEIGHBOURS):
+            dx, dy = _offset(r, bit)
+            if dx == round(dx) and dy == round(dy):
+                # Neighbours on the axes are pixels: compare shifted views, no interpolation.
+                x, y = int(round(dx)), int(round(dy))
+                t = images[:, r + y : h - r + y, r + x : w - r + x]
+                codes |= (t > centre).astype(np.uint8) << bit
+            else:
+                t = cv2.filter2D(tall, -1, _bilinear_kernel(r, bit))
+                t = t.reshape(n, h, w)[:, r : h - r, r : w - r]
+                # The margin keeps float round-off of equal pixels from counting as brighter.
+                codes |= ((t - centre_f) > 1e-3).astype(np.uint8) << bit
+        return codes
+
+
+def _offset(radius: int, bit: int) -> tuple[float, float]:
+    """Where neighbour `bit` lies, rounded so that axis neighbours are exact pixels."""
+    angle = 2 * math.pi * bit / NEIGHBOURS
+    return round(radius * math.cos(angle), 9), round(-radius * math.sin(angle), 9)
+
+
+@lru_cache(maxsize=8)
+def _bilinear_kernel(radius: int, bit: int) -> np.ndarray:
+    dx, dy = _offset(radius, bit)
+    fx, fy = math.floor(dx), math.floor(dy)
+    tx, ty = dx - fx, dy - fy
+    kernel = np.zeros((2 * radius + 1, 2 * radius + 1), np.float32)
+    for y, x, weight in (
+        (fy, fx, (1 - tx) * (1 - ty)),
+        (fy, fx + 1, tx * (1 - ty)),
+        (fy + 1, fx, (1 - tx) * ty),
+        (fy + 1, fx + 1, tx * ty),
+    ):
+        kernel[y + radius, x + radius] += weight
+    return kernel
+
+
+def _mirror_code(code: int) -> int:
+    """The code of a pixel in the mirrored crop: neighbour n swaps with neighbour 4 - n."""
+    return sum(((code >> ((NEIGHBOURS // 2 - n) % NEIGHBOURS)) & 1) << n for n in range(8))
+
+
+@lru_cache(maxsize=1)
+def _uniform_bins() -> np.ndarray:
+    """The u2 mapping: a bin per pattern with at most two 0/1 transitions, one for the rest."""
+    bins = np.zeros(256, int)
+    uniform = [c for c in range(256) if bin(c ^ ((c >> 1) | ((c & 1) << 7))).count("1") <= 2]
+    bins[:] = len(uniform)
+    bins[uniform] = np.arange(len(uniform))
+    return bins
+
+
+def _cells(length: int, grid: int) -> np.ndarray:
+    """The grid cell of each pixel along one axis, split evenly (symmetric for a mirror)."""
+    return np.arange(length) * grid // length
 
 
 def _as_batch(X: Sequence[np.ndarray]) -> np.ndarray:

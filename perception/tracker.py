@@ -7,6 +7,16 @@ false positive dragged it away. A detection outside the gate can still take
 over a track that has lost its face, but only once the spatio-temporal filter
 (Starke et al., alg. III.2) has confirmed it as a face of its own.
 
+Gating on position alone lets any face that passes close by pull the track
+away, and a false detection that persists long enough take it over. So a
+detection must also look like the track's face before it may correct it or
+take it over: its width must be within `scale_tolerance` of the width last
+detected (a face does not grow by a third between two detections, but another
+person passing nearer the camera does), and its colour histogram must resemble
+the track's gallery (a few HSV histograms of the face's past detected views)
+by at least `match_similarity` in Bhattacharyya coefficient (a false detection
+on the background does not).
+
 Subclasses (lk_tracker, particle_tracker) add an appearance model that measures
 the box on frames where no detection matched.
 """
@@ -15,6 +25,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 from scipy.stats import chi2
 
@@ -23,6 +34,9 @@ from perception.kalman import THESIS_Q, THESIS_R, BoxKalman
 
 # Degrees of freedom of a box measurement: two corners.
 MEASUREMENT_DOF = 4
+# HSV bins: hue, saturation, value. Value matters for dark hair seen from behind.
+BINS = (8, 8, 4)
+RANGES = [0, 180, 0, 256, 0, 256]
 
 
 def chi2_gate(probability: float) -> float:
@@ -30,6 +44,90 @@ def chi2_gate(probability: float) -> float:
     if not 0.0 < probability < 1.0:
         raise ValueError(f"gate probability must lie in (0, 1), got {probability}")
     return float(chi2.ppf(probability, MEASUREMENT_DOF))
+
+
+def clipped(shape: tuple[int, ...], box: Box) -> tuple[int, int, int, int] | None:
+    """Integer (x1, y1, x2, y2) of box inside an image of this shape; None when off it."""
+    h, w = shape[:2]
+    x1, y1 = max(int(box.x1), 0), max(int(box.y1), 0)
+    x2, y2 = min(int(box.x2), w), min(int(box.y2), h)
+    if x2 - x1 < 2 or y2 - y1 < 2:
+        return None
+    return x1, y1, x2, y2
+
+
+def counts(hsv: np.ndarray, box: Box) -> np.ndarray | None:
+    """HSV histogram (pixel counts) inside box, or None when the box lies off the image."""
+    inside = clipped(hsv.shape, box)
+    if inside is None:
+        return None
+    x1, y1, x2, y2 = inside
+    return cv2.calcHist([hsv[y1:y2, x1:x2]], [0, 1, 2], None, BINS, RANGES)
+
+
+def normalised(hist: np.ndarray) -> np.ndarray:
+    total = float(hist.sum())
+    return hist / total if total > 0 else hist
+
+
+def histogram(hsv: np.ndarray, box: Box) -> np.ndarray | None:
+    """Normalised HSV histogram inside box, or None when the box lies off the image."""
+    hist = counts(hsv, box)
+    return normalised(hist) if hist is not None else None
+
+
+def bhattacharyya(p: np.ndarray, q: np.ndarray) -> float:
+    """Bhattacharyya coefficient of two normalised histograms: 1 identical, 0 disjoint."""
+    return float(np.sum(np.sqrt(p * q)))
+
+
+class ColourGallery:
+    """The colour appearance of one face: HSV histograms of a few of its detected views.
+
+    A view is added only when it differs from every kept one (Bhattacharyya
+    coefficient below `novelty`), so the gallery spans the face's poses and
+    lighting rather than repeating the latest frame; the oldest view but the
+    first goes when it is full. A box resembles the face by its best match.
+    """
+
+    def __init__(self, size: int = 8, novelty: float = 0.95, hair_margin: float = 0.3):
+        """`hair_margin`: the region covers the box extended up by this fraction of its
+        height, because hair still shows when the person turns away."""
+        self.size = size
+        self.novelty = novelty
+        self.hair_margin = hair_margin
+        self.views_: list[np.ndarray] = []
+
+    def clear(self) -> None:
+        self.views_ = []
+
+    def region(self, box: Box) -> Box:
+        return Box(box.x1, box.y1 - self.hair_margin * box.height, box.x2, box.y2)
+
+    def describe(self, image: np.ndarray, box: Box) -> np.ndarray | None:
+        """Normalised HSV histogram of the face region of box in a BGR image (None: off it)."""
+        inside = clipped(image.shape, self.region(box))
+        if inside is None:
+            return None
+        x1, y1, x2, y2 = inside
+        hsv = cv2.cvtColor(image[y1:y2, x1:x2], cv2.COLOR_BGR2HSV)
+        return normalised(cv2.calcHist([hsv], [0, 1, 2], None, BINS, RANGES))
+
+    def add(self, image: np.ndarray, box: Box) -> None:
+        hist = self.describe(image, box)
+        if hist is None or self._best(hist) >= self.novelty:
+            return
+        if len(self.views_) >= self.size:
+            del self.views_[1]
+        self.views_.append(hist)
+
+    def similarity(self, image: np.ndarray, box: Box) -> float | None:
+        """Best Bhattacharyya coefficient of box against the kept views (None: nothing kept)."""
+        hist = self.describe(image, box) if self.views_ else None
+        return self._best(hist) if hist is not None else None
+
+    def _best(self, hist: np.ndarray) -> float:
+        return max((bhattacharyya(hist, view) for view in self.views_), default=0.0)
 
 
 @dataclass(frozen=True)
@@ -44,6 +142,10 @@ class Track:
     detected: bool  # this frame's estimate was corrected by a detection
     track_id: int = 0
     bridged: bool = False  # corrected by the appearance model instead of a detection
+    # False while the filter only extrapolates (no detection, no appearance measurement)
+    # for longer than the tracker's `report_coast_s`: the box is a guess that may have
+    # drifted off the face, so a report of where the face is should withhold it.
+    reliable: bool = True
 
 
 class FaceConfirmer:
@@ -103,18 +205,33 @@ class BoxTracker:
         gate_probability: float = 0.999,
         reacquire_after_s: float = 0.2,
         bridge_r_scale: float = 4.0,
+        scale_tolerance: float = 0.3,
+        match_similarity: float = 0.65,
+        report_coast_s: float = 0.1,
     ):
         """`max_missing_s`: lost after this long without any measurement.
         `reacquire_after_s`: a confirmed face outside the gate may take the track over
-        once the track has gone this long without a detection of its own."""
+        once the track has gone this long without a detection of its own.
+        `scale_tolerance`, `match_similarity`: how far a detection's width may differ from
+        the last detected width (as a fraction), and how much its colour must resemble
+        the track's gallery, for it to correct or take over the track (0 disables the
+        colour check). `report_coast_s`: the track is `reliable` for this long after its
+        last measurement."""
+        if scale_tolerance <= 0:
+            raise ValueError(f"scale_tolerance must be positive, got {scale_tolerance}")
         self.q = q
         self.r = r
         self.max_missing_s = max_missing_s
         self.gate_probability = gate_probability
         self.reacquire_after_s = reacquire_after_s
         self.bridge_r_scale = bridge_r_scale
+        self.scale_tolerance = scale_tolerance
+        self.match_similarity = match_similarity
+        self.report_coast_s = report_coast_s
         self._gate = chi2_gate(gate_probability)
         self._confirmer = FaceConfirmer()
+        self._gallery = ColourGallery()
+        self._width = 0.0  # of the last detected box
         self._kalman = BoxKalman(q=q, r=r)
         self._t: float | None = None
         self._last_seen = 0.0
@@ -128,6 +245,7 @@ class BoxTracker:
     def reset(self) -> None:
         self._kalman = BoxKalman(q=self.q, r=self.r)
         self._confirmer.reset()
+        self._gallery.clear()
         self._t = None
         self._hits = 0
 
@@ -153,11 +271,26 @@ class BoxTracker:
     def in_gate(self, box: Box) -> bool:
         return self.distance2(box) <= self._gate
 
+    def resembles(self, box: Box, image: np.ndarray | None = None) -> bool:
+        """Whether a detected box looks like this track's face: its size, and its colour."""
+        ratio = box.width / max(self._width, 1.0)
+        if not 1.0 / (1.0 + self.scale_tolerance) <= ratio <= 1.0 + self.scale_tolerance:
+            return False
+        if image is None or self.match_similarity <= 0:
+            return True
+        similarity = self._gallery.similarity(image, box)
+        return similarity is None or similarity >= self.match_similarity
+
+    def accepts(self, box: Box, image: np.ndarray | None = None) -> bool:
+        """Whether a detected box may correct this track: inside the gate and resembling it."""
+        return self.in_gate(box) and self.resembles(box, image)
+
     def start(self, t: float, box: Box, image: np.ndarray | None = None) -> Track:
         """Begin (or restart) the track on a detected box."""
         self._kalman.initialize(box)
         self._t, self._last_seen, self._last_measured, self._hits = t, t, t, 1
-        self._learn(image, box)
+        self._gallery.clear()
+        self._seen(image, box)
         return self._track(t, detected=True)
 
     def step(
@@ -174,10 +307,12 @@ class BoxTracker:
                 return None
             return self.start(t, max(detections, key=lambda d: d.box.area).box, image)
         predicted = self.predict(t)
-        match = self._match(detections)
-        if match is None and t - self._last_seen >= self.reacquire_after_s and confirmed:
-            # The track has lost its face and a confirmed face is elsewhere: take it over.
-            return self.start(t, max(confirmed, key=lambda d: d.box.area).box, image)
+        match = self._match(detections, image)
+        # The track has lost its face and a confirmed face that looks like it is elsewhere:
+        # take it over. A face that does not look like it must wait until the track is lost.
+        takers = [d for d in confirmed if self.resembles(d.box, image)]
+        if match is None and t - self._last_seen >= self.reacquire_after_s and takers:
+            return self.start(t, max(takers, key=lambda d: d.box.area).box, image)
         return self.update(t, match, image, predicted)
 
     def update(
@@ -188,7 +323,7 @@ class BoxTracker:
             self._kalman.correct(match.box)
             self._last_seen = self._last_measured = t
             self._hits += 1
-            self._learn(image, self._kalman.box)
+            self._seen(image, match.box)
             return self._track(t, detected=True)
         bridged = self._bridge(image, predicted) if image is not None else None
         if bridged is not None and self.in_gate(bridged):
@@ -200,14 +335,17 @@ class BoxTracker:
             return None
         return self._track(t, detected=False)
 
-    def _match(self, detections: list[Detection]) -> Detection | None:
-        """The detection nearest the prediction in Mahalanobis distance, if within the gate."""
-        best, best_d = None, self._gate
-        for det in detections:
-            d = self.distance2(det.box)
-            if d <= best_d:
-                best, best_d = det, d
-        return best
+    def _match(self, detections: list[Detection], image: np.ndarray | None) -> Detection | None:
+        """The detection nearest the prediction in Mahalanobis distance that it accepts."""
+        accepted = [det for det in detections if self.accepts(det.box, image)]
+        return min(accepted, key=lambda det: self.distance2(det.box), default=None)
+
+    def _seen(self, image: np.ndarray | None, box: Box) -> None:
+        """A detection confirmed the face at box: remember its size and appearance."""
+        self._width = box.width
+        if image is not None:
+            self._gallery.add(image, box)
+        self._learn(image, self._kalman.box)
 
     def _learn(self, image: np.ndarray | None, box: Box) -> None:
         """Hook: the appearance model sees the face at a box a detection confirmed."""
@@ -225,4 +363,5 @@ class BoxTracker:
             hits=self._hits,
             detected=detected,
             bridged=bridged,
+            reliable=t - self._last_measured <= self.report_coast_s,
         )

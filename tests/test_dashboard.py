@@ -33,6 +33,7 @@ def simulated_session(board: StatusBoard, max_s: float = 120.0):
     """A paced simulated session in a thread, feeding `board`; ends with goodbye on exit."""
     config = load_config(None)
     set_value(config, "speaker.kind", "transcript")
+    set_value(config, "objects.depth", "none")  # no table: nothing to train at start
     built = build(config, simulated=True)
     session = SimulatedSession(
         built.robot,
