@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import app.commands
 from app.config import ConfigError
+from hardware.protocols import DeviceError
+from speech.engines.base import EngineError
 
 EXIT_FAILED = 2
 
@@ -63,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     try:
         return args.handler(args)
-    except (ConfigError, OSError, ValueError) as err:
+    except (ConfigError, OSError, ValueError, DeviceError, EngineError) as err:
         print(f"eva: {err}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:

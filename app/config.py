@@ -104,6 +104,14 @@ class ObjectsConfig:
 
 
 @dataclass
+class SpeechConfig:
+    engine: str = "auto"  # "auto" (vosk when a model is there, else pocketsphinx), "vosk", ...
+    vosk_model: str = ""  # a vosk model folder; empty: $VOSK_MODEL_PATH
+    confidence_threshold: float = 0.0  # below it Eva asks again instead of acting
+    device: str = ""  # microphone by name or index; empty: the default input
+
+
+@dataclass
 class DashboardConfig:
     host: str = "127.0.0.1"  # any other address needs the token on every request
     port: int = 8080
@@ -120,6 +128,7 @@ class Config:
     sim: SimConfig = field(default_factory=SimConfig)
     faces: FacesConfig = field(default_factory=FacesConfig)
     objects: ObjectsConfig = field(default_factory=ObjectsConfig)
+    speech: SpeechConfig = field(default_factory=SpeechConfig)
     dashboard: DashboardConfig = field(default_factory=DashboardConfig)
 
 
@@ -130,6 +139,7 @@ CHOICES = {
     ("head", "tilt_direction"): (1, -1),
     ("follow", "tracker"): ("kalman", "lk", "particle"),
     ("faces", "method"): ("eigen", "fisher", "lbph"),
+    ("speech", "engine"): ("auto", "vosk", "pocketsphinx"),
     ("speaker", "kind"): ("auto", "espeak", "transcript"),
     ("sim", "scenario"): ("walk", "poster"),
 }

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from app.config import Config
 from app.devices import build
+from app.listening import HeardCommands, wav_stream
 from app.overlay import VideoSink
 from app.paths import data_dir
 from app.recording import Recorder
@@ -31,6 +32,8 @@ class RunOptions:
     commands: str = "-"
     max_s: float | None = None
     record: str | None = None
+    listen: bool = False  # commands from the microphone
+    wavs: tuple[str, ...] = ()  # ... or spoken in these WAV files
     dashboard: bool = False
     host: str | None = None
     port: int | None = None
@@ -50,10 +53,13 @@ def schedule_for(commands: str):
 
 def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int, dict]:
     """Build the devices, run until the chart ends, write the report; (exit code, report)."""
-    if schedule is None:
-        schedule = schedule_for(options.commands)
     built = build(config, options.simulated, data_dir(options.data_dir))
     robot = built.robot
+    microphone = None
+    if schedule is None and (options.listen or options.wavs):
+        schedule, microphone = _spoken(config, options, robot)
+    elif schedule is None:
+        schedule = schedule_for(options.commands)
     video = None
     if options.video:
         video = VideoSink(options.video, config.sim.fps, (robot.camera.width, robot.camera.height))
@@ -66,7 +72,7 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     common = {"video": video, "max_s": options.max_s, "recorder": recorder, "status": board}
     session: Session
     if built.world is not None:
-        paced = isinstance(schedule, TypedCommands) or board is not None
+        paced = isinstance(schedule, TypedCommands | HeardCommands) or board is not None
         session = SimulatedSession(
             robot, built.world, english(), schedule, fps=config.sim.fps, paced=paced, **common
         )
@@ -83,6 +89,8 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
             video.close()
         if dashboard is not None:
             dashboard.stop()
+        if microphone is not None:
+            microphone.close()
     report = make_report(session, chart, time.perf_counter() - started)
     if options.report:
         Path(options.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
@@ -92,6 +100,26 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
         print("eva: could not start; see the messages above", file=sys.stderr)
         return EXIT_FAILED, report
     return EXIT_OK, report
+
+
+def _spoken(config: Config, options: RunOptions, robot):
+    """(schedule, microphone or None) for spoken commands; EngineError says what is missing."""
+    from hardware.microphone import Microphone
+    from speech.engines import make_recognizer
+
+    s = config.speech
+    language = english()
+    recognizer = make_recognizer(s.engine, language, s.vosk_model or None)
+    microphone = None
+    if options.wavs:
+        stream = wav_stream(options.wavs)
+    else:
+        microphone = Microphone(s.device or None)
+        microphone.open()
+        stream = microphone.chunks()
+    muted = lambda: bool(getattr(robot.speaker, "speaking", False))  # noqa: E731
+    heard = HeardCommands(recognizer, stream, language, s.confidence_threshold, muted)
+    return heard, microphone
 
 
 def _start_dashboard(config: Config, options: RunOptions):

@@ -130,7 +130,9 @@ def run_tracker(
             box = best.box if best is not None else None
         else:
             track = tracker.step(index / SEQUENCE_FPS, detections, image)
-            box = track.box if track is not None else None
+            # An unreliable box (extrapolated, or carried by appearance alone for long)
+            # is withheld: reporting a guess that drifted off the face is a false positive.
+            box = track.box if track is not None and track.reliable else None
         elapsed += time.perf_counter() - start
         results.append(FrameResult(box, tuple(d.box for d in detections)))
     return results, 1000.0 * elapsed / len(sequence.frames)

@@ -2,7 +2,9 @@
 
 AT&T half split over 5 seeds per method (against the cv2.face defaults baseline
 and the targets), open set with 10 strangers for the default method, predict
-time per face, and the time to train when a person with 50 crops joins 10 known.
+time per face (over the test half in one batch, as `eva eval faces` measures, and
+one face at a time against 11 people x 50 crops, as who_am_i asks), and the time to
+train when a person with 50 crops joins 10 known.
 
     python benchmarks/bench_faces.py [--seeds 5] [--dataset ../shared/data/faces/att]
 """
@@ -23,8 +25,8 @@ TARGET = {"eigen": 0.96, "fisher": 0.96, "lbph": 0.97}
 DEFAULT_METHOD = "lbph"
 
 
-def enrollment_seconds(people: dict, method: str, known: int = 10, crops: int = 50) -> float:
-    """Training time when person known+1 (with `crops` crops) joins `known` people."""
+def enrolled(people: dict, known: int = 10, crops: int = 50) -> tuple[list, list]:
+    """Crops of known+1 people, `crops` each (AT&T's 10 images repeated with a little noise)."""
     rng = np.random.default_rng(0)
     X, y = [], []
     for name in sorted(people)[: known + 1]:
@@ -32,9 +34,27 @@ def enrollment_seconds(people: dict, method: str, known: int = 10, crops: int = 
             base = people[name][i % len(people[name])].astype(np.int16)
             X.append(np.clip(base + rng.integers(-4, 5, base.shape), 0, 255).astype(np.uint8))
             y.append(name)
+    return X, y
+
+
+def enrollment_seconds(X: list, y: list, method: str, repeats: int = 3) -> float:
+    """Median training time on everyone when the last person joins the others."""
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        FaceRecognizer(method).fit(X, y)
+        times.append(time.perf_counter() - started)
+    return float(np.median(times))
+
+
+def single_face_ms(X: list, y: list, stranger: np.ndarray, method: str, repeats: int = 50) -> float:
+    """Milliseconds to identify one face against everyone enrolled."""
+    model = FaceRecognizer(method).fit(X, y)
+    model.identify([stranger])  # warm-up
     started = time.perf_counter()
-    FaceRecognizer(method).fit(X, y)
-    return time.perf_counter() - started
+    for _ in range(repeats):
+        model.identify([stranger])
+    return (time.perf_counter() - started) * 1000 / repeats
 
 
 def main() -> None:
@@ -63,11 +83,18 @@ def main() -> None:
         f"{o['tar'] / 0.90:.3f}), far {o['far']:.3f} (target <= 0.05, ratio {o['far'] / 0.05:.3f})"
     )
     print(
-        f"predict {f['predict_ms']:.2f} ms/face (target <= 2 ms, ratio {f['predict_ms'] / 2:.3f})"
+        f"predict {f['predict_ms']:.2f} ms/face in a batch "
+        f"(target <= 2 ms, ratio {f['predict_ms'] / 2:.3f})"
     )
-    seconds = enrollment_seconds(people, DEFAULT_METHOD)
+    X, y = enrolled(people)
+    single = single_face_ms(X, y, people[sorted(people)[-1]][0], DEFAULT_METHOD)
     print(
-        f"enrollment training, 50 crops joining 10 known people ({DEFAULT_METHOD}): "
+        f"predict one face at a time, 11 people x 50 crops: {single:.2f} ms "
+        f"(target <= 2 ms, ratio {single / 2:.3f})"
+    )
+    seconds = enrollment_seconds(X, y, DEFAULT_METHOD)
+    print(
+        f"enrollment training, 50 crops joining 10 known people ({DEFAULT_METHOD}, median of 3): "
         f"{seconds:.2f} s (target <= 1 s, ratio {seconds:.3f})"
     )
 

@@ -57,6 +57,8 @@ class LKTracker(BoxTracker):
         if previous is None or box is None or previous.shape != gray.shape:
             return None
         moved = self._flow(previous, gray, box)
+        if moved is not None and image.ndim == 3 and not self.resembles(moved, image):
+            moved = None  # the points slid off the face onto something that does not look like it
         self._box = moved
         return moved
 

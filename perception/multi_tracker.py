@@ -2,7 +2,8 @@
 
 Every frame each track predicts; detections are assigned to tracks by the
 Hungarian method (scipy's linear_sum_assignment) on squared Mahalanobis
-distance, with pairs outside the chi-square gate forbidden. Unassigned
+distance, with pairs forbidden that lie outside the chi-square gate or do not
+look like the track's face (its size and colour: BoxTracker.accepts). Unassigned
 detections start new tracks. The followed target is the named person when a
 `name_of` callback names one, else the largest (closest) confirmed face, and
 it does not switch while that face is still tracked.
@@ -95,7 +96,7 @@ class MultiTracker:
         """Predict every track to t, assign detections, start and drop tracks, pick the target."""
         ids = list(self._trackers)
         predicted = {i: self._trackers[i].predict(t) for i in ids}
-        assigned = self._assign(ids, detections)
+        assigned = self._assign(ids, detections, image)
         tracks = []
         for i in ids:
             det = assigned.get(i)
@@ -117,16 +118,17 @@ class MultiTracker:
         self._name_new(tracks, image)
         return self._select(tracks)
 
-    def _assign(self, ids: list[int], detections: list[Detection]) -> dict[int, Detection]:
+    def _assign(
+        self, ids: list[int], detections: list[Detection], image: np.ndarray | None
+    ) -> dict[int, Detection]:
         if not ids or not detections:
             return {}
         cost = np.full((len(ids), len(detections)), _FORBIDDEN)
         for r, i in enumerate(ids):
             tracker = self._trackers[i]
             for c, det in enumerate(detections):
-                d2 = tracker.distance2(det.box)
-                if tracker.in_gate(det.box):
-                    cost[r, c] = d2
+                if tracker.accepts(det.box, image):
+                    cost[r, c] = tracker.distance2(det.box)
         rows, cols = linear_sum_assignment(cost)
         return {
             ids[r]: detections[c]

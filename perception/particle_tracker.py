@@ -90,8 +90,6 @@ class ParticleTracker(BoxTracker):
             return None
         weights /= weights.sum()
         mean = weights @ states
-        self.spread_ = float(np.sqrt(weights @ ((states[:, :2] - mean[:2]) ** 2).sum(1)) / mean[2])
-        self.ess_ = float(1.0 / (weights**2).sum())
         self._states = states[self._resample(weights)]
         box = self._box_of(mean)
         hist = histogram(hsv, self._model_region(box))

@@ -9,7 +9,7 @@ data) and NO_FACE (the crop holds no face by the frontal cascade).
 Choices measured on AT&T (benchmarks/bench_faces.py): comparing with every crop and
 its mirror image; Eigenfaces on slightly blurred crops; Fisherfaces compared by
 cosine distance in their subspace (OpenCV's Euclidean nearest neighbour is worse
-there). LBPH is computed here rather than by cv2.face (radius 2, uniform patterns, 8x8
+there). LBPH is computed here rather than by cv2.face (radius 2, 8x8
 cells, Hellinger distance): OpenCV yields LBP histograms only from train() and
 compares a query with each training crop in a loop, which made enrollment and
 prediction too slow; vectorised, a batch of crops is a few whole-array operations
@@ -204,9 +204,11 @@ class FaceRecognizer:
             # Hellinger distance, ranking like OpenCV's chi-square at one matrix product: the
             # root histograms all have squared norm `cells`. (b @ a.T).T is BLAS's fast path.
             cells = self.model_.grid**2
-            similarity = (b @ a.T).T
-            if self.mirror_columns_ is not None:
-                similarity = np.maximum(similarity, (b @ a[:, self.mirror_columns_].T).T)
+            if self.mirror_columns_ is None:
+                similarity = (b @ a.T).T
+            else:  # the query and its mirror image in one product: the gallery is read once
+                both = (b @ np.concatenate([a, a[:, self.mirror_columns_]]).T).T
+                similarity = np.maximum(both[: len(a)], both[len(a) :])
             return np.sqrt(np.maximum(2.0 * (cells - similarity), 0.0))
         sq = (a * a).sum(1)[:, None] + (b * b).sum(1)[None, :] - 2.0 * a @ b.T
         return np.sqrt(np.maximum(sq, 0.0))
@@ -233,21 +235,27 @@ def _create(method: str):
 
 
 class LBPHistograms:
-    """Root (square-rooted) spatial histograms of uniform LBP codes, radius `radius`, 8 neighbours.
+    """Root (square-rooted) spatial histograms of LBP codes, radius `radius`, 8 neighbours.
 
-    Each of the grid x grid cells holds a normalised histogram of the 58 uniform
-    patterns plus one bin for all others (the u2 mapping: fewer, better-filled bins than
-    all 256 codes). Every cell sums to 1 before the square root, so every feature vector
-    has squared norm grid**2 and the Hellinger distance between two is one dot product.
+    Each of the grid x grid cells holds a normalised histogram of all 256 codes, or
+    with `uniform` of the 58 uniform patterns plus one bin for the rest (the u2 mapping:
+    4x fewer bins, so a single-face query costs a quarter, but on AT&T with 10
+    strangers it rejected them worse: tar 0.89 against 0.90 at the same far). Every
+    cell sums to 1 before the square root, so every feature vector has squared norm
+    grid**2 and the Hellinger distance between two is one dot product.
     """
 
-    def __init__(self, radius: int = 2, grid: int = 8):
+    def __init__(self, radius: int = 2, grid: int = 8, uniform: bool = False):
         self.radius = radius
         self.grid = grid
+        self.uniform = uniform
 
     @property
     def bins(self) -> int:
-        return int(_uniform_bins().max()) + 1
+        return int(self._mapping().max()) + 1
+
+    def _mapping(self) -> np.ndarray:
+        return _uniform_bins() if self.uniform else np.arange(256)
 
     def transform(self, images: np.ndarray) -> np.ndarray:
         """Features, one row per crop, of a (n, h, w) uint8 batch."""
@@ -255,7 +263,7 @@ class LBPHistograms:
         r = self.radius
         if min(h, w) <= 2 * r + self.grid:
             raise ValueError(f"LBP needs crops larger than {2 * r + self.grid} pixels, got {h}x{w}")
-        codes = _uniform_bins()[self._codes(images)]
+        codes = self._mapping()[self._codes(images)]
         rows, cols = _cells(h - 2 * r, self.grid), _cells(w - 2 * r, self.grid)
         cell = (rows[:, None] * self.grid + cols[None, :]).ravel()
         cells = self.grid * self.grid
@@ -271,7 +279,8 @@ class LBPHistograms:
         g = self.grid
         code_of = np.array([_mirror_code(c) for c in range(256)])
         bin_of_mirror = np.zeros(self.bins, int)
-        bin_of_mirror[_uniform_bins()] = _uniform_bins()[code_of]
+        mapping = self._mapping()
+        bin_of_mirror[mapping] = mapping[code_of]
         source = np.empty(g * g * self.bins, int)
         for gy in range(g):
             for gx in range(g):

@@ -142,9 +142,10 @@ class Track:
     detected: bool  # this frame's estimate was corrected by a detection
     track_id: int = 0
     bridged: bool = False  # corrected by the appearance model instead of a detection
-    # False while the filter only extrapolates (no detection, no appearance measurement)
-    # for longer than the tracker's `report_coast_s`: the box is a guess that may have
-    # drifted off the face, so a report of where the face is should withhold it.
+    # False once the box is more guess than measurement: the filter has only extrapolated
+    # for longer than the tracker's `report_coast_s`, or the appearance model alone has
+    # carried it for longer than `trust_bridge_s`. The track goes on (so the detector
+    # finds the face again around it), but a report of where the face is withholds it.
     reliable: bool = True
 
 
@@ -207,7 +208,8 @@ class BoxTracker:
         bridge_r_scale: float = 4.0,
         scale_tolerance: float = 0.3,
         match_similarity: float = 0.65,
-        report_coast_s: float = 0.1,
+        report_coast_s: float = 0.25,
+        trust_bridge_s: float = 2.0,
     ):
         """`max_missing_s`: lost after this long without any measurement.
         `reacquire_after_s`: a confirmed face outside the gate may take the track over
@@ -215,8 +217,8 @@ class BoxTracker:
         `scale_tolerance`, `match_similarity`: how far a detection's width may differ from
         the last detected width (as a fraction), and how much its colour must resemble
         the track's gallery, for it to correct or take over the track (0 disables the
-        colour check). `report_coast_s`: the track is `reliable` for this long after its
-        last measurement."""
+        colour check). `report_coast_s`, `trust_bridge_s`: the track is `reliable` for
+        this long after its last measurement, and after its last detection."""
         if scale_tolerance <= 0:
             raise ValueError(f"scale_tolerance must be positive, got {scale_tolerance}")
         self.q = q
@@ -228,6 +230,7 @@ class BoxTracker:
         self.scale_tolerance = scale_tolerance
         self.match_similarity = match_similarity
         self.report_coast_s = report_coast_s
+        self.trust_bridge_s = trust_bridge_s
         self._gate = chi2_gate(gate_probability)
         self._confirmer = FaceConfirmer()
         self._gallery = ColourGallery()
@@ -363,5 +366,6 @@ class BoxTracker:
             hits=self._hits,
             detected=detected,
             bridged=bridged,
-            reliable=t - self._last_measured <= self.report_coast_s,
+            reliable=t - self._last_measured <= self.report_coast_s
+            and t - self._last_seen <= self.trust_bridge_s,
         )

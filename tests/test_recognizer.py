@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from perception.face_crops import FaceCropper
-from perception.recognizer import NO_FACE, UNKNOWN, FaceRecognizer
+from perception.recognizer import NO_FACE, UNKNOWN, FaceRecognizer, LBPHistograms
 
 ATT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "faces" / "att"
 pytestmark = pytest.mark.skipif(not ATT.is_dir(), reason=f"AT&T faces not found at {ATT}")
@@ -70,3 +70,51 @@ def test_bad_input_is_named():
         FaceRecognizer().fit([np.zeros((100, 100), np.uint8), np.zeros((90, 90), np.uint8)], "ab")
     with pytest.raises(ValueError, match="not trained"):
         FaceRecognizer().predict([np.zeros((100, 100), np.uint8)])
+
+
+def _reference_code(image, i, j, radius=2):
+    """The LBP code of pixel (i, j) by the textbook loop: bilinear samples on a circle."""
+    code = 0
+    for bit in range(8):
+        x = round(radius * np.cos(2 * np.pi * bit / 8), 9)
+        y = round(-radius * np.sin(2 * np.pi * bit / 8), 9)
+        fx, fy = int(np.floor(x)), int(np.floor(y))
+        tx, ty = x - fx, y - fy
+        img = np.pad(image.astype(np.float64), ((0, 1), (0, 1)))  # weight 0 past the edge
+        value = (
+            (1 - tx) * (1 - ty) * img[i + fy, j + fx]
+            + tx * (1 - ty) * img[i + fy, j + fx + 1]
+            + (1 - tx) * ty * img[i + fy + 1, j + fx]
+            + tx * ty * img[i + fy + 1, j + fx + 1]
+        )
+        code |= int(value - image[i, j] > 1e-3) << bit
+    return code
+
+
+def test_lbp_codes_match_the_textbook_loop():
+    rng = np.random.default_rng(1)
+    images = rng.integers(0, 256, (3, 20, 24), dtype=np.uint8)
+    codes = LBPHistograms()._codes(images)
+    for n in range(3):
+        expected = [[_reference_code(images[n], i, j) for j in range(2, 22)] for i in range(2, 18)]
+        assert (codes[n] == np.array(expected)).all()
+
+
+@pytest.mark.parametrize("uniform", [False, True])
+def test_mirror_columns_give_the_mirror_images_histograms(att, uniform):
+    lbp = LBPHistograms(uniform=uniform)
+    crops = np.stack(att["s3"][:4])
+    features = lbp.transform(crops)
+    assert np.allclose((features**2).sum(axis=1), lbp.grid**2)  # every cell sums to 1
+    mirrored = lbp.transform(np.ascontiguousarray(crops[:, :, ::-1]))
+    assert np.allclose(features[:, lbp.mirror_columns()], mirrored, atol=1e-6)
+    assert not np.allclose(features, mirrored)
+
+
+def test_a_mirrored_face_is_as_near_as_the_face(att):
+    X, y, _, _ = split(att, ["s1", "s2", "s3"])
+    model = FaceRecognizer("lbph").fit(X, y)
+    face = att["s2"][7]
+    same, flipped = model.identify([face, np.ascontiguousarray(face[:, ::-1])])
+    assert same.name == flipped.name == "s2"
+    assert same.distance == pytest.approx(flipped.distance, abs=1e-4)

@@ -30,6 +30,10 @@ def register(cli: Commands) -> None:
         default="-",
         help="commands, one per line, optionally time-stamped ('12.5 follow me'); - = stdin",
     )
+    run.add_argument("--listen", action="store_true", help="commands from the microphone")
+    run.add_argument(
+        "--wav", action="append", default=[], metavar="FILE", help="commands spoken in a WAV"
+    )
     run.add_argument("--record", metavar="DIR", help="record frames, poses and commands")
     run.set_defaults(handler=_run)
 
@@ -92,6 +96,8 @@ def _run(args: argparse.Namespace) -> int:
         simulated=args.sim,
         commands=args.commands,
         record=args.record,
+        listen=args.listen,
+        wavs=tuple(args.wav),
     )
     _dashboard_options(options, args)
     return run_session(config_of(args), options)[0]

@@ -1,0 +1,64 @@
+"""Spoken commands reach the chart: WAV files through the real recogniser (pocketsphinx)."""
+
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from app.listening import wav_stream
+
+
+def tone(seconds, rate=16000):
+    t = np.arange(int(seconds * rate)) / rate
+    return (8000 * np.sin(2 * np.pi * 440 * t)).astype(np.int16)
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+def test_spoken_wavs_drive_a_simulated_session(tmp_path):
+    import json
+    import sys
+
+    wavs = []
+    for i, words in enumerate(["hello", "goodbye"]):
+        path = tmp_path / f"{i}.wav"
+        subprocess.run(["espeak-ng", "-w", str(path), words], check=True)
+        wavs += ["--wav", str(path)]
+    config = tmp_path / "eva.toml"
+    config.write_text('[speaker]\nkind = "transcript"\n[objects]\ndepth = "none"\n')
+    report = tmp_path / "r.json"
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "app.cli",
+            "run",
+            "--sim",
+            "--config",
+            str(config),
+            "--report",
+            str(report),
+            *wavs,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    commands = json.loads(report.read_text())["commands"]
+    assert len(commands) >= 2  # one per spoken file (then goodbye, if none was understood)
+    assert json.loads(report.read_text())["exit"] == "end"
+
+
+def test_wav_stream_puts_silence_between_files(tmp_path):
+    import wave
+
+    path = tmp_path / "a.wav"
+    with wave.open(str(path), "wb") as w:
+        w.setnchannels(1)
+        w.setsampwidth(2)
+        w.setframerate(16000)
+        w.writeframes(tone(0.2).tobytes())
+    samples = np.concatenate(list(wav_stream([str(path), str(path)])))
+    assert len(samples) == 2 * (3200 + 16000)
+    assert not samples[3200:19200].any()
