@@ -44,6 +44,11 @@ def girl() -> None:
             f"{s.fppf:6.3f} {s.fppf / TARGET_FPPF:6.2f} {s.center_error_px:7.1f} "
             f"{s.ms_per_frame:9.1f}"
         )
+    met = [
+        k for k, s in scores.items() if s.success_rate >= TARGET_SUCCESS and s.fppf <= TARGET_FPPF
+    ]
+    best = max(scores, key=lambda k: scores[k].success_rate - scores[k].fppf)
+    print(f"best: {best}; meeting both targets: {', '.join(met) or 'none'}")
 
 
 def pipeline(seconds: float) -> None:

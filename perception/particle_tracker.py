@@ -1,13 +1,15 @@
 """The gated Kalman tracker bridged by a colour-histogram particle filter (Munaro et al.).
 
 Each particle is a box (centre and width; the aspect ratio is the detected
-face's). It is weighted by how much the HSV histogram inside it resembles the
-face's reference histogram, compared with the Bhattacharyya coefficient; the
-weighted mean box measures the face on frames without a detection. Colour
-survives what defeats a face detector and optical flow alike: the person
-turning round, blur, a change of pose. The reference is learned from
-detected boxes only, so the filter never learns the background it drifted to.
-200 particles, as in the OpenMP/ROS face-tracking paper.
+face's, the width stays between the last detected width and `scale_tolerance`
+more, because a turned head is no smaller than its face). It is weighted by
+how much the HSV histogram inside it resembles the face's reference histogram,
+compared with the Bhattacharyya coefficient; the weighted mean box measures
+the face on frames without a detection. Colour survives what defeats a face
+detector and optical flow alike: the person turning round, blur, a change of
+pose. The reference is learned from detected boxes only, so the filter never
+learns the background it drifted to. 200 particles, as in the OpenMP/ROS
+face-tracking paper.
 """
 
 from __future__ import annotations
@@ -16,7 +18,14 @@ import cv2
 import numpy as np
 
 from perception.geometry import Box
-from perception.tracker import BoxTracker, bhattacharyya, counts, histogram, normalised
+from perception.tracker import (
+    BoxTracker,
+    bhattacharyya,
+    counts,
+    head_region,
+    histogram,
+    normalised,
+)
 
 
 class ParticleTracker(BoxTracker):
@@ -109,14 +118,15 @@ class ParticleTracker(BoxTracker):
             self.scale_sigma * width,
         ]
         moved = states + noise
-        # A face keeps its size while undetected; left free, the width random-walks
-        # until the box covers the head and its surroundings alike.
+        # A face keeps its size while undetected; left free, the width random-walks until
+        # the box covers the head and its surroundings alike. Not below the detected
+        # width: a box inside the head matches its colours as well as one around it.
         grow = 1.0 + self.scale_tolerance
         moved[:, 2] = np.clip(moved[:, 2], max(self._width, 4.0), self._width * grow)
         return moved
 
     def _model_region(self, box: Box) -> Box:
-        return Box(box.x1, box.y1 - self.hair_margin * box.height, box.x2, box.y2)
+        return head_region(box, self.hair_margin)
 
     def _likelihood(self, hsv: np.ndarray, box: Box) -> float:
         """exp(-lambda (1 - score)), score = BC(box) - ring_weight BC(ring around the box).

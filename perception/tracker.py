@@ -56,6 +56,12 @@ def clipped(shape: tuple[int, ...], box: Box) -> tuple[int, int, int, int] | Non
     return x1, y1, x2, y2
 
 
+def head_region(box: Box, hair_margin: float) -> Box:
+    """The face box extended up by `hair_margin` of its height: hair still shows when the
+    person turns away, the face does not."""
+    return Box(box.x1, box.y1 - hair_margin * box.height, box.x2, box.y2)
+
+
 def counts(hsv: np.ndarray, box: Box) -> np.ndarray | None:
     """HSV histogram (pixel counts) inside box, or None when the box lies off the image."""
     inside = clipped(hsv.shape, box)
@@ -91,8 +97,8 @@ class ColourGallery:
     """
 
     def __init__(self, size: int = 8, novelty: float = 0.95, hair_margin: float = 0.3):
-        """`hair_margin`: the region covers the box extended up by this fraction of its
-        height, because hair still shows when the person turns away."""
+        """`hair_margin`: the region compared is the box extended up by this fraction of
+        its height (head_region)."""
         self.size = size
         self.novelty = novelty
         self.hair_margin = hair_margin
@@ -101,12 +107,9 @@ class ColourGallery:
     def clear(self) -> None:
         self.views_ = []
 
-    def region(self, box: Box) -> Box:
-        return Box(box.x1, box.y1 - self.hair_margin * box.height, box.x2, box.y2)
-
     def describe(self, image: np.ndarray, box: Box) -> np.ndarray | None:
         """Normalised HSV histogram of the face region of box in a BGR image (None: off it)."""
-        inside = clipped(image.shape, self.region(box))
+        inside = clipped(image.shape, head_region(box, self.hair_margin))
         if inside is None:
             return None
         x1, y1, x2, y2 = inside

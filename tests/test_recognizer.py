@@ -1,4 +1,4 @@
-"""Eigen/Fisher/LBPH recognisers: AT&T accuracy, open set, one person, bad input."""
+"""Eigen/Fisher/LBPH recognisers: AT&T accuracy, open set, one person, bad input, LBP features."""
 
 from pathlib import Path
 
@@ -74,13 +74,13 @@ def test_bad_input_is_named():
 
 def _reference_code(image, i, j, radius=2):
     """The LBP code of pixel (i, j) by the textbook loop: bilinear samples on a circle."""
+    img = np.pad(image.astype(np.float64), ((0, 1), (0, 1)))  # weight 0 past the edge
     code = 0
     for bit in range(8):
         x = round(radius * np.cos(2 * np.pi * bit / 8), 9)
         y = round(-radius * np.sin(2 * np.pi * bit / 8), 9)
         fx, fy = int(np.floor(x)), int(np.floor(y))
         tx, ty = x - fx, y - fy
-        img = np.pad(image.astype(np.float64), ((0, 1), (0, 1)))  # weight 0 past the edge
         value = (
             (1 - tx) * (1 - ty) * img[i + fy, j + fx]
             + tx * (1 - ty) * img[i + fy, j + fx + 1]

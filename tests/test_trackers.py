@@ -101,3 +101,16 @@ def test_named_person_is_followed_through_the_name_callback():
         target = multi.step(i / 30, [det(200, 50, 80), det(100, 100, 40)], image)
     assert target.box.x1 == pytest.approx(100, abs=1)  # the smaller face, because it is Ana
     assert calls.count(2) == 1  # a named track is not asked again
+
+
+def test_a_nearer_face_passing_over_the_target_does_not_take_its_track():
+    """A second person walks in front of the followed one, hiding her for a few frames;
+    the detector finds his face only while it is right over hers (his profile before)."""
+    multi = MultiTracker("kalman", {"q": (4.0, 2500.0)}, confirm_hits=1)
+    for i in range(10):
+        target = multi.step(i / 30, [det(150, 100, 40)])
+    for i in range(10, 30):  # his face, 1.4 times as wide, moves on left over hers
+        passer = det(142 - 2 * (i - 10), 92, 56)
+        target = multi.step(i / 30, [passer] if i < 18 else [det(150, 100, 40), passer])
+        assert target.track_id == 1
+        assert abs(target.box.x1 - 150) < 5, f"frame {i}"

@@ -52,6 +52,15 @@ def test_trackers_bridge_frames_the_detector_misses_unlike_raw_detections(tmp_pa
     assert all(not runs["particle"][i].detections for i in range(12, 18))
 
 
+def test_a_face_gone_for_good_is_reported_briefly_then_withheld(tmp_path):
+    write_sequence(tmp_path / "seq", hidden=range(15, FRAMES))
+    _, scores, runs = evaluate(tmp_path / "seq", ["kalman", "lk", "particle"])
+    for kind, results in runs.items():
+        assert results[15].box is not None, kind  # a gap may be short: the box is kept
+        assert all(r.box is None for r in results[-5:]), kind  # a long one: no guessing
+        assert scores[kind].fppf <= 0.05, kind
+
+
 def test_cli_writes_json_and_plot(tmp_path):
     write_sequence(tmp_path / "seq")
     out, png = tmp_path / "scores.json", tmp_path / "plot.png"
@@ -118,3 +127,4 @@ def test_tracking_beats_raw_detections_on_otb_girl():
     baseline, particle = score(sequence, raw, ms), score(sequence, results, ms)
     assert particle.success_rate > baseline.success_rate + 0.15
     assert particle.success_rate >= 0.9
+    assert particle.fppf <= 0.05
