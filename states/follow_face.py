@@ -167,8 +167,12 @@ class FollowFace:
         gray = cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY)
         regions = self.tracker.search_regions(self.settings.search_grow)
         periodic = self._count % self.settings.full_scan_every == 0
-        if not regions:
+        if not regions and not self.settings.background_scan:
             return self.detector.detect(gray)  # nothing followed: nothing else to do
+        if not regions:
+            # Searching: scan in the worker, frame after frame, and take its faces when
+            # a scan finishes; meanwhile the frames keep flowing to the head controller.
+            return self._background_scan(gray, True, [])
         if not self.settings.background_scan:
             return self.detector.detect(gray) if periodic else self.detector.detect(gray, regions)
         found = self.detector.detect(gray, regions)
