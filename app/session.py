@@ -24,6 +24,7 @@ from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
 from states.chart import EvaChart
 from states.follow_face import FollowStep
+from states.head_control import GoalSender
 from states.robot import Robot
 
 log = logging.getLogger(__name__)
@@ -262,7 +263,10 @@ class LiveSession(Session):
         if not chart.is_terminated:  # start failed: the devices are released already
             self._language()  # the grammar and the dashboard know who is enrolled
         capture = CaptureThread(self._read, self.robot.frames, self.meter, self.period_s)
+        goals = GoalSender(self.robot.head)
         if not chart.is_terminated:
+            goals.start()
+            self.robot.goals = goals
             capture.start()
         try:
             while not chart.is_terminated:
@@ -275,6 +279,8 @@ class LiveSession(Session):
                 self.deliver(time.monotonic() - t0, TimedCommand(None, "goodbye", 0))
         finally:
             capture.stop()
+            self.robot.goals = None
+            goals.stop()
             if self.recorder is not None:
                 self.recorder.close(time.monotonic() - t0)
             self._close_status()

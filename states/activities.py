@@ -35,6 +35,7 @@ def follow(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
         on_step=robot.on_follow_step,
         name_of=robot.people.namer() if robot.people is not None else None,
         target_name=slots.get("name"),
+        goals=robot.goals,
     )
 
     def run(cancelled: threading.Event) -> None:

@@ -168,7 +168,8 @@ class GoalSender:
         self._stop.set()
         with self._cond:
             self._cond.notify_all()
-        self._thread.join(timeout=1.0)
+        if self._thread.is_alive():
+            self._thread.join(timeout=1.0)
 
     def submit(self, goal: HeadPose) -> None:
         """Replace the pending goal (a goal not yet sent is dropped: it is out of date)."""

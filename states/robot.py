@@ -15,7 +15,7 @@ from hardware.frame_feed import FrameFeed
 from hardware.protocols import Camera, Clock, DeviceError, HeadPose, PanTiltHead, Speaker
 from perception.face_detector import FaceDetector
 from states.follow_face import FollowSettings, FollowStep
-from states.head_control import CameraGeometry
+from states.head_control import CameraGeometry, GoalSender
 from states.people import People
 
 # A head whose position has not changed for this long is not going to reach its goal.
@@ -62,6 +62,7 @@ class Robot:
     objects: LazyModel | None = None  # the object classifier, loaded (or trained) at start
     people: People | None = None  # the face database and its recogniser
     language: str = "en"  # of the replies
+    goals: GoalSender | None = None  # live heads: goals sent at a fixed rate by its thread
 
     @property
     def geometry(self) -> CameraGeometry:
@@ -114,6 +115,8 @@ class Robot:
     def park_and_release(self, settle_s: float = 2.0) -> list[str]:
         """Bring the head to rest, turn torque off, close every device; reports, never raises."""
         problems = []
+        if self.goals is not None:
+            self.goals.stop()  # no follow goal may arrive after the park pose
         steps = [
             ("parking the head", lambda: self._park(settle_s)),
             ("turning torque off", lambda: self.head.set_torque(False)),

@@ -127,3 +127,37 @@ def test_unplugged_servo_mid_follow_raises_to_the_chart_and_torque_goes_off(bus_
     bus.servos[4].plugged = True
     head.set_torque(False)
     assert not bus.servos[3].torque and not bus.servos[4].torque
+
+
+def test_eva_run_follows_and_parks_on_the_emulated_servo_bus(tmp_path):
+    """The whole app on a Dynamixel head: start pings the servos, goals go out at a fixed
+    rate while following, goodbye parks the head and turns the torque off."""
+    import json
+
+    import cv2
+
+    from app.cli import main
+
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    face = cv2.resize(astronaut_face(), (110, 140))
+    for i in range(60):
+        image = np.full((480, 640, 3), 90, np.uint8)
+        image[100:240, 50:160] = face  # left of centre: following turns the head left
+        cv2.imwrite(str(folder / f"{i:04d}.png"), image)
+    with EmulatedBus({1: "AX-12A", 2: "AX-12A"}) as bus:
+        config = tmp_path / "eva.toml"
+        config.write_text(
+            f'[camera]\nsource = "{folder}"\n[head]\nkind = "dynamixel"\nport = "{bus.port}"\n'
+            '[speaker]\nkind = "transcript"\n'
+        )
+        commands = tmp_path / "c.txt"
+        commands.write_text("0.2 follow me\n1.5 goodbye\n")
+        report = tmp_path / "r.json"
+        code = main(
+            ["run", "--config", str(config), "--commands", str(commands), "--report", str(report)]
+        )
+        assert code == 0
+        assert json.loads(report.read_text())["states"][-2:] == ["response", "end"]
+        for servo in bus.servos.values():
+            assert servo.table[24] == 0  # torque off (AX-12A control table, address 24)
