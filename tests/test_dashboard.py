@@ -29,12 +29,13 @@ STATUS_KEYS = {"state", "fps", "latency_ms", "head", "last_utterance", "people"}
 
 
 @contextlib.contextmanager
-def simulated_session(board: StatusBoard, max_s: float = 120.0):
-    """A paced simulated session in a thread, feeding `board`; ends with goodbye on exit."""
+def simulated_session(board: StatusBoard, max_s: float = 120.0, data=None):
+    """A paced simulated session in a thread, feeding `board`; ends with goodbye on exit.
+    `data`: the data directory (its enrolled people show on the dashboard)."""
     config = load_config(None)
     set_value(config, "speaker.kind", "transcript")
     set_value(config, "objects.depth", "none")  # no table: nothing to train at start
-    built = build(config, simulated=True)
+    built = build(config, simulated=True, data=data)
     session = SimulatedSession(
         built.robot,
         built.world,

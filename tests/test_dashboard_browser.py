@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from app.dashboard import Dashboard
-from app.status import Person, StatusBoard
+from app.status import StatusBoard
 
 webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (pip)")
 from selenium.webdriver.chrome.service import Service  # noqa: E402
@@ -44,7 +44,7 @@ def browser():
         "--disable-component-update",
         "--disable-sync",
         "--disable-dev-shm-usage",
-        "--window-size=1400,1000",
+        "--window-size=1400,1300",  # tall enough for view, chart and transcript at once
         f"--user-data-dir={profile}",
     ]:
         options.add_argument(flag)
@@ -57,9 +57,18 @@ def browser():
 
 
 def test_browser_sees_the_view_move_and_the_state_follow_a_typed_command(browser, tmp_path):
+    import cv2
+
+    from facedb import FaceDB
+    from facedb.store import StoredFace
+    from hardware.sim.scenarios import astronaut_face
+
+    data = tmp_path / "data"
+    crop = cv2.resize(cv2.cvtColor(astronaut_face(), cv2.COLOR_BGR2GRAY), (100, 100))
+    with FaceDB(data) as db:
+        db.add("Ada", [StoredFace(crop, source="test")])  # enrolled before Eva starts
     board = StatusBoard()
-    board.set_people([Person("Ada")])
-    with simulated_session(board), Dashboard(board, port=0) as dash:
+    with simulated_session(board, data=data), Dashboard(board, port=0) as dash:
         browser.get(dash.url)
         wait = WebDriverWait(browser, 15)
         wait.until(lambda d: d.find_element(By.ID, "state").text == "main")
