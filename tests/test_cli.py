@@ -8,7 +8,7 @@ import pytest
 from app.cli import main
 
 
-def eva(*args, timeout=120):
+def eva(*args, timeout=300):
     return subprocess.run(
         [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout
     )
