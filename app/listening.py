@@ -8,12 +8,11 @@ asks again instead of acting on a guess.
 from __future__ import annotations
 
 import logging
-import queue
-import threading
 from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
 
+from app.schedule import LiveCommands
 from speech.audio import Endpointer, chunks, read_wav
 from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
@@ -35,7 +34,7 @@ def wav_stream(paths: Iterable[str]) -> Iterator[np.ndarray]:
         yield from chunks(silence)
 
 
-class HeardCommands:
+class HeardCommands(LiveCommands):
     """Due as soon as they are heard; exhausted when the audio ends."""
 
     def __init__(
@@ -46,44 +45,18 @@ class HeardCommands:
         threshold: float = 0.0,
         muted: Callable[[], bool] | None = None,
     ):
+        super().__init__("listening")
         self.recognizer = recognizer
         self.language = language
         self.threshold = threshold
         self.heard: list = []  # every utterance, for the report
-        self.last_t = 0.0
-        self._queue: queue.Queue[TimedCommand | None] = queue.Queue()
-        self._done = False
-        endpointer = Endpointer(muted=muted)
-        self._thread = threading.Thread(
-            target=self._listen, args=(stream, endpointer), name="listening", daemon=True
-        )
-        self._thread.start()
+        self._stream = stream
+        self._endpointer = Endpointer(muted=muted)
+        self.start()
 
-    def _listen(self, stream: Iterable[np.ndarray], endpointer: Endpointer) -> None:
-        try:
-            for utterance in listen(self.recognizer, stream, endpointer):
-                self.heard.append(utterance)
-                intent = understand(utterance, self.language, self.threshold)
-                text = utterance.text if intent is not None else ""
-                log.info("heard %r (%.2f) -> %s", utterance.text, utterance.confidence, intent)
-                self._queue.put(TimedCommand(None, text, 0))
-        except Exception as err:  # a device or engine that fails ends listening, not Eva
-            log.error("listening stopped: %s", err)
-        finally:
-            self._queue.put(None)
-
-    def due(self, now: float) -> Iterator[tuple[float, TimedCommand]]:
-        while not self._done:
-            try:
-                command = self._queue.get_nowait()
-            except queue.Empty:
-                return
-            if command is None:
-                self._done = True
-                return
-            self.last_t = now
-            yield now, command
-
-    @property
-    def exhausted(self) -> bool:
-        return self._done
+    def produce(self) -> None:
+        for utterance in listen(self.recognizer, self._stream, self._endpointer):
+            self.heard.append(utterance)
+            intent = understand(utterance, self.language, self.threshold)
+            log.info("heard %r (%.2f) -> %s", utterance.text, utterance.confidence, intent)
+            self.put(TimedCommand(None, utterance.text if intent is not None else "", 0))

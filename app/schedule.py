@@ -38,23 +38,32 @@ class CommandSchedule:
         return not self._pending
 
 
-class TypedCommands:
-    """Lines typed on a terminal, due as soon as they are read; exhausted at end of input."""
+class LiveCommands:
+    """Commands that a producer thread hands over as they come; due at once, exhausted when
+    the producer is done. Subclasses give `produce()`, which calls `put` for each."""
 
-    def __init__(self, items: Iterator[TimedCommand | CommandFileProblem]):
+    def __init__(self, name: str):
         self._queue: queue.Queue[TimedCommand | None] = queue.Queue()
         self._done = False
         self.last_t = 0.0
-        self._thread = threading.Thread(target=self._read, args=(items,), daemon=True)
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    def start(self) -> None:
         self._thread.start()
 
-    def _read(self, items: Iterator[TimedCommand | CommandFileProblem]) -> None:
-        for item in items:
-            if isinstance(item, CommandFileProblem):
-                log.warning("skipped %s", item)
-            else:
-                self._queue.put(item)
-        self._queue.put(None)
+    def produce(self) -> None:
+        raise NotImplementedError
+
+    def put(self, command: TimedCommand) -> None:
+        self._queue.put(command)
+
+    def _run(self) -> None:
+        try:
+            self.produce()
+        except Exception as err:  # a device or engine that fails ends the input, not Eva
+            log.error("%s stopped: %s", self._thread.name, err)
+        finally:
+            self._queue.put(None)
 
     def due(self, now: float) -> Iterator[tuple[float, TimedCommand]]:
         while not self._done:
@@ -71,3 +80,19 @@ class TypedCommands:
     @property
     def exhausted(self) -> bool:
         return self._done
+
+
+class TypedCommands(LiveCommands):
+    """Lines typed on a terminal, due as soon as they are read; exhausted at end of input."""
+
+    def __init__(self, items: Iterator[TimedCommand | CommandFileProblem]):
+        super().__init__("typing")
+        self._items = items
+        self.start()
+
+    def produce(self) -> None:
+        for item in self._items:
+            if isinstance(item, CommandFileProblem):
+                log.warning("skipped %s", item)
+            else:
+                self.put(item)
