@@ -1,17 +1,9 @@
 """The `eva` command line: run, diagram, config show, and its answers to bad input."""
 
-import subprocess
-import sys
-
 import pytest
+from eva_cli import run_eva
 
 from app.cli import main
-
-
-def eva(*args, timeout=300):
-    return subprocess.run(
-        [sys.executable, "-m", "app.cli", *args], capture_output=True, text=True, timeout=timeout
-    )
 
 
 def test_run_sim_skips_garbage_lines_and_answers_the_rest(tmp_path):
@@ -19,7 +11,7 @@ def test_run_sim_skips_garbage_lines_and_answers_the_rest(tmp_path):
     commands.write_bytes(
         b"0.5 hello\n12:xx follow me\n\xff\xfe garbage\n1.5 what is the weather\n2.5 goodbye\n"
     )
-    result = eva("run", "--sim", "--commands", str(commands), "--config", _transcript(tmp_path))
+    result = run_eva("run", "--sim", "--commands", str(commands), "--config", _transcript(tmp_path))
     assert result.returncode == 0, result.stderr
     assert "commands.txt:2:" in result.stderr and "commands.txt:3:" in result.stderr
     assert "Eva: Hello, I am Eva." in result.stdout
@@ -32,7 +24,7 @@ def test_missing_camera_index_fails_start_with_one_clear_message(tmp_path):
     config.write_text('[camera]\nsource = "97"\n[speaker]\nkind = "transcript"\n')
     commands = tmp_path / "c.txt"
     commands.write_text("hello\n")
-    result = eva("run", "--config", str(config), "--commands", str(commands))
+    result = run_eva("run", "--config", str(config), "--commands", str(commands))
     assert result.returncode == 2
     assert "camera 97" in result.stderr
     assert "Traceback" not in result.stderr
@@ -45,7 +37,7 @@ def test_a_file_that_is_not_a_video_fails_start_cleanly(tmp_path):
     config.write_text(f'[camera]\nsource = "{fake}"\n[speaker]\nkind = "transcript"\n')
     commands = tmp_path / "c.txt"
     commands.write_text("hello\n")
-    result = eva("run", "--config", str(config), "--commands", str(commands))
+    result = run_eva("run", "--config", str(config), "--commands", str(commands))
     assert result.returncode == 2
     assert "holiday.mp4" in result.stderr and "video" in result.stderr
     assert "Traceback" not in result.stderr
@@ -63,7 +55,7 @@ def test_run_on_an_image_folder_without_servos(tmp_path):
     config.write_text(f'[camera]\nsource = "{folder}"\n[speaker]\nkind = "transcript"\n')
     commands = tmp_path / "c.txt"
     commands.write_text("0.2 follow me\n0.6 stop\n0.8 goodbye\n")
-    result = eva("run", "--config", str(config), "--commands", str(commands))
+    result = run_eva("run", "--config", str(config), "--commands", str(commands))
     assert result.returncode == 0, result.stderr
     assert "Eva: OK, I stopped." in result.stdout
 

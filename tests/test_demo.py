@@ -1,11 +1,10 @@
 """`eva demo` end to end, and the simulated session's repeatability."""
 
 import json
-import subprocess
-import sys
 
 import cv2
 import pytest
+from eva_cli import run_eva
 
 from app.config import load_config, set_value
 from app.devices import build
@@ -31,21 +30,7 @@ SCRIPTED_STATES = [
 @pytest.fixture(scope="module")
 def demo_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("demo")
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "app.cli",
-            "demo",
-            "--report",
-            str(out / "r.json"),
-            "--video",
-            str(out / "demo.mp4"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = run_eva("demo", "--report", str(out / "r.json"), "--video", str(out / "demo.mp4"))
     return result, out
 
 

@@ -5,6 +5,7 @@ import subprocess
 
 import numpy as np
 import pytest
+from eva_cli import run_eva
 
 from app.listening import wav_stream
 
@@ -17,7 +18,6 @@ def tone(seconds, rate=16000):
 @pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 def test_spoken_wavs_drive_a_simulated_session(tmp_path):
     import json
-    import sys
 
     wavs = []
     for i, words in enumerate(["hello", "goodbye"]):
@@ -27,23 +27,7 @@ def test_spoken_wavs_drive_a_simulated_session(tmp_path):
     config = tmp_path / "eva.toml"
     config.write_text('[speaker]\nkind = "transcript"\n[objects]\ndepth = "none"\n')
     report = tmp_path / "r.json"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "app.cli",
-            "run",
-            "--sim",
-            "--config",
-            str(config),
-            "--report",
-            str(report),
-            *wavs,
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = run_eva("run", "--sim", "--config", str(config), "--report", str(report), *wavs)
     assert result.returncode == 0, result.stderr
     commands = json.loads(report.read_text())["commands"]
     assert len(commands) >= 2  # one per spoken file (then goodbye, if none was understood)

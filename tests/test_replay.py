@@ -1,10 +1,9 @@
 """Recording a simulated session and replaying it gives the same report; bad folders fail."""
 
 import json
-import subprocess
-import sys
 
 import pytest
+from eva_cli import run_eva
 
 from app.recording import RecordingError, read_recording
 from app.replay import replay
@@ -19,25 +18,17 @@ def recorded(tmp_path_factory):
     out = tmp_path_factory.mktemp("rec")
     (out / "c.txt").write_text(COMMANDS)
     (out / "eva.toml").write_text('[speaker]\nkind = "transcript"\n[sim]\nseed = 5\n')
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "app.cli",
-            "run",
-            "--sim",
-            "--config",
-            str(out / "eva.toml"),
-            "--commands",
-            str(out / "c.txt"),
-            "--record",
-            str(out / "session"),
-            "--report",
-            str(out / "live.json"),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
+    result = run_eva(
+        "run",
+        "--sim",
+        "--config",
+        str(out / "eva.toml"),
+        "--commands",
+        str(out / "c.txt"),
+        "--record",
+        str(out / "session"),
+        "--report",
+        str(out / "live.json"),
     )
     assert result.returncode == 0, result.stderr
     return out
@@ -55,20 +46,7 @@ def test_replay_reproduces_the_live_report(recorded):
 
 def test_replay_command_writes_the_report(recorded, tmp_path):
     out = tmp_path / "replay.json"
-    result = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "app.cli",
-            "replay",
-            str(recorded / "session"),
-            "--report",
-            str(out),
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    result = run_eva("replay", str(recorded / "session"), "--report", str(out))
     assert result.returncode == 0, result.stderr
     assert json.loads(out.read_text())["exit"] == "end"
 
@@ -97,10 +75,5 @@ def test_recording_from_another_version_is_refused(recorded, tmp_path):
 def test_a_folder_that_is_no_recording(tmp_path):
     with pytest.raises(RecordingError, match="session.json is missing"):
         read_recording(tmp_path)
-    result = subprocess.run(
-        [sys.executable, "-m", "app.cli", "replay", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
+    result = run_eva("replay", str(tmp_path))
     assert result.returncode == 2 and "session.json is missing" in result.stderr
