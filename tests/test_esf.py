@@ -30,17 +30,37 @@ def pcl_lci(occupied, start, end):
     return count + 1, inside + int(occupied[tuple(act)])
 
 
-def test_vectorised_line_walk_matches_pcl_loop_exactly():
+def test_compiled_line_walk_matches_pcl_loop_exactly():
     rng = np.random.default_rng(3)
     occupied = rng.random((64, 64, 64)) < 0.5
     starts = rng.integers(0, 64, size=(1500, 3)).astype(np.int32)
     ends = rng.integers(0, 64, size=(1500, 3)).astype(np.int32)
     ends[:50] = starts[:50]  # zero-length lines
     ends[50:100, 1:] = starts[50:100, 1:]  # axis-parallel lines
-    n, inside = esf_module._trace(occupied.ravel(), starts, ends)
-    expected = np.array([pcl_lci(occupied, s, e) for s, e in zip(starts, ends, strict=True)])
-    np.testing.assert_array_equal(n, expected[:, 0])
-    np.testing.assert_array_equal(inside, expected[:, 1])
+    # ties for the longest axis (PCL steps the first of them; the voxels are the same)
+    ends[100:120] = starts[100:120] + [2, 2, 2]
+    ends[120:135] = starts[120:135] + [3, -3, 1]
+    ends[135:150] = starts[135:150] + [1, 3, -3]
+    ends[100:150] = np.clip(ends[100:150], 0, 63)
+    flat = occupied.astype(np.uint8).ravel()
+    walked = [esf_module._lci(flat, s, e) for s, e in zip(starts, ends, strict=True)]
+    expected = [pcl_lci(occupied, s, e) for s, e in zip(starts, ends, strict=True)]
+    assert walked == expected
+
+
+def test_angle_bins_from_the_table_are_pcls_rounded_arccos():
+    cosines = np.concatenate([np.random.default_rng(4).random(20000), [0.0, 1.0]])
+    expected = np.floor(np.arccos(cosines) * (63 / (np.pi / 2)) + 0.5).astype(int)
+    # the kernel takes twice the dot product and the product of the side lengths
+    binned = [esf_module._angle_bin(2 * c * 3.0, 3.0) for c in cosines]
+    np.testing.assert_array_equal(binned, expected)
+
+
+@pytest.mark.parametrize(("cell", "count"), [((10, 20, 30), 27), ((0, 0, 0), 8), ((63, 5, 0), 12)])
+def test_each_point_occupies_its_voxel_and_the_26_around_it_inside_the_grid(cell, count):
+    occupied = esf_module._voxelize(np.array([cell], dtype=np.int32)).reshape(64, 64, 64)
+    assert occupied.sum() == count
+    assert occupied[tuple(slice(max(a - 1, 0), a + 2) for a in cell)].all()
 
 
 def sphere(n=3000, seed=0):
@@ -87,6 +107,11 @@ def test_different_shapes_are_further_apart_than_two_samplings():
 def test_unusable_clouds_are_one_clear_error(points):
     with pytest.raises(ValueError, match="ESF"):
         esf(points)
+
+
+def test_a_sample_count_below_one_is_one_clear_error():
+    with pytest.raises(ValueError, match="samples"):
+        esf(sphere(), EsfSettings(samples=0))
 
 
 def test_collinear_points_are_reported_as_degenerate():
