@@ -53,7 +53,7 @@ class HeadConfig:
 @dataclass
 class SpeakerConfig:
     kind: str = "auto"  # "auto" (espeak-ng if installed), "espeak" or "transcript"
-    voice: str = "en"
+    voice: str = ""  # an espeak-ng voice; empty: the one of speech.language
     rate: int = 160
 
 
@@ -105,6 +105,8 @@ class ObjectsConfig:
 
 @dataclass
 class SpeechConfig:
+    language: str = "en"  # of the commands and of Eva's answers: "en" or "de"
+    wake_word: bool = False  # true: only commands that begin with "Eva" count
     engine: str = "auto"  # "auto" (vosk when a model is there, else pocketsphinx), "vosk", ...
     vosk_model: str = ""  # a vosk model folder; empty: $VOSK_MODEL_PATH
     confidence_threshold: float = 0.0  # below it Eva asks again instead of acting
@@ -140,6 +142,7 @@ CHOICES = {
     ("follow", "tracker"): ("kalman", "lk", "particle"),
     ("faces", "method"): ("eigen", "fisher", "lbph"),
     ("speech", "engine"): ("auto", "vosk", "pocketsphinx"),
+    ("speech", "language"): ("en", "de"),
     ("speaker", "kind"): ("auto", "espeak", "transcript"),
     ("sim", "scenario"): ("walk", "poster"),
 }

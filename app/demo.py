@@ -1,14 +1,20 @@
 """`eva demo`: a scripted session in the simulated world, the same for the same seed.
 
 The person stands, walks, leaves the head's reach and comes back (hardware/sim
-scenarios); Eva is greeted, follows, is stopped, looks left and says goodbye.
+scenarios); Eva is greeted, follows, is stopped, looks left, learns the person,
+names them, looks at the table, says what is on it and says goodbye. With --speak (and
+espeak-ng and a recogniser installed) the script is spoken into the recogniser, so the
+demo runs the real speech path; otherwise it is handed over as text.
 """
 
 from __future__ import annotations
 
+import shutil
 import sys
 
 from app.config import Config, set_value
+from app.devices import session_language
+from app.listening import SpokenScript
 from app.runner import RunOptions, run_session
 from app.schedule import CommandSchedule
 from speech.command_file import read_commands
@@ -32,12 +38,34 @@ def demo_schedule() -> CommandSchedule:
     return CommandSchedule(read_commands(DEMO_SCRIPT.splitlines(), "demo script").commands)
 
 
-def run_demo(config: Config, options: RunOptions) -> int:
+def spoken_schedule(config: Config) -> SpokenScript | None:
+    """The script said by espeak-ng into the configured recogniser; None (and why) if either
+    is missing here."""
+    from speech.engines import EngineError, make_recognizer
+
+    if shutil.which("espeak-ng") is None:
+        print("demo: espeak-ng is not installed; the script goes in as text", file=sys.stderr)
+        return None
+    s = config.speech
+    language = session_language(config)
+    try:
+        recognizer = make_recognizer(s.engine, language, s.vosk_model or None)
+    except EngineError as err:
+        print(f"demo: no recogniser ({err}); the script goes in as text", file=sys.stderr)
+        return None
+    voice = config.speaker.voice or s.language
+    return SpokenScript(
+        demo_schedule(), recognizer, language, s.confidence_threshold, voice, s.wake_word
+    )
+
+
+def run_demo(config: Config, options: RunOptions, spoken: bool = False) -> int:
     set_value(config, "sim.scenario", "walk")
     if config.speaker.kind == "auto":
         set_value(config, "speaker.kind", "transcript")
     options.simulated = True
-    code, report = run_session(config, options, schedule=demo_schedule())
+    schedule = (spoken_schedule(config) if spoken else None) or demo_schedule()
+    code, report = run_session(config, options, schedule=schedule)
     follow = report.get("follow", {})
     print(
         f"demo: {' -> '.join(report['states'])}\n"
@@ -46,4 +74,15 @@ def run_demo(config: Config, options: RunOptions) -> int:
         f"{report.get('sim_s')} s simulated in {report['wall_s']} s",
         file=sys.stderr,
     )
+    if isinstance(schedule, SpokenScript):
+        right = sum(h["heard"].lower() == h["said"].lower() for h in schedule.heard)
+        print(
+            f"demo: spoken by espeak-ng, heard {right} of {len(schedule.heard)} lines as said"
+            + "".join(
+                f"\ndemo:   said {h['said']!r}, heard {h['heard']!r}"
+                for h in schedule.heard
+                if h["heard"].lower() != h["said"].lower()
+            ),
+            file=sys.stderr,
+        )
     return code

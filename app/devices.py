@@ -20,6 +20,7 @@ from hardware.sim import SimulatedCamera, SimulatedHead, World, poster_scenario,
 from hardware.sim.depth import SimulatedDepthCamera
 from hardware.speaker import make_speaker
 from perception.face_detector import FaceDetector
+from speech.commands import CommandLanguage, command_language
 from states.follow_face import FollowSettings
 from states.learn_person import LearnSettings
 from states.people import FaceSettings, People
@@ -122,7 +123,13 @@ def build(config: Config, simulated: bool, data: Path | None = None) -> Build:
     data = data or data_dir()
     add_objects(built.robot, config, data, built.world is not None)
     built.robot.people = People(FaceDB(data), face_settings(config))
+    built.robot.language = config.speech.language
     return built
+
+
+def session_language(config: Config) -> CommandLanguage:
+    """The commands a session understands: the configured language, answers included."""
+    return command_language(config.speech.language, answers=True)
 
 
 def face_settings(config: Config) -> FaceSettings:
@@ -134,7 +141,7 @@ def face_settings(config: Config) -> FaceSettings:
 
 
 def _build_devices(config: Config, simulated: bool) -> Build:
-    voice = {"voice": config.speaker.voice, "rate": config.speaker.rate}
+    voice = {"voice": config.speaker.voice or config.speech.language, "rate": config.speaker.rate}
     speaker = make_speaker(
         config.speaker.kind, **(voice if config.speaker.kind != "transcript" else {})
     )

@@ -9,14 +9,14 @@ from __future__ import annotations
 from pathlib import Path
 
 from app.config import Config, apply
-from app.devices import build_detector, build_follow_settings
+from app.devices import build_detector, build_follow_settings, session_language
 from app.recording import Recording, read_recording
 from app.session import LockstepSession
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import DeviceError, Frame, HeadPose, JointLimits
 from hardware.speaker import TranscriptSpeaker
 from speech.command_file import TimedCommand
-from speech.commands import english
+from speech.commands import CommandLanguage
 from states.robot import Robot
 
 
@@ -90,8 +90,8 @@ class NoWaitClock:
 class ReplaySession(LockstepSession):
     """Plays a recording's frames and commands into a fresh chart."""
 
-    def __init__(self, robot: Robot, recording: Recording, **kwargs):
-        super().__init__(robot, english(), schedule=None, **kwargs)
+    def __init__(self, robot: Robot, recording: Recording, language: CommandLanguage, **kwargs):
+        super().__init__(robot, language, schedule=None, **kwargs)
         self.recording = recording
         self._items = list(recording.frames_with_commands())
         self._position = 0
@@ -135,7 +135,8 @@ def replay(folder: str | Path) -> ReplaySession:
         follow=build_follow_settings(config),
         clock=NoWaitClock(),
     )
-    session = ReplaySession(robot, recording)
+    robot.language = config.speech.language
+    session = ReplaySession(robot, recording, session_language(config))
     session.run()
     return session
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from app.config import Config
-from app.devices import build
+from app.devices import build, session_language
 from app.listening import HeardCommands, wav_stream
 from app.overlay import VideoSink
 from app.paths import data_dir
@@ -18,7 +18,7 @@ from app.recording import Recorder
 from app.schedule import CommandSchedule, TypedCommands
 from app.session import LiveSession, LockstepSession, Session, SimulatedSession
 from speech.command_file import iter_commands, open_commands
-from speech.commands import english
+from speech.commands import CommandLanguage
 
 # Exit codes: 0 the session ended normally, 2 bad input or a device failed at start.
 EXIT_OK, EXIT_FAILED = 0, 2
@@ -55,9 +55,10 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     """Build the devices, run until the chart ends, write the report; (exit code, report)."""
     built = build(config, options.simulated, data_dir(options.data_dir))
     robot = built.robot
+    language = session_language(config)
     microphone = None
     if schedule is None and (options.listen or options.wavs):
-        schedule, microphone = _spoken(config, options, robot)
+        schedule, microphone = _spoken(config, options, robot, language)
     elif schedule is None:
         schedule = schedule_for(options.commands)
     video = None
@@ -74,13 +75,13 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     if built.world is not None:
         paced = isinstance(schedule, TypedCommands | HeardCommands) or board is not None
         session = SimulatedSession(
-            robot, built.world, english(), schedule, fps=config.sim.fps, paced=paced, **common
+            robot, built.world, language, schedule, fps=config.sim.fps, paced=paced, **common
         )
     else:
         # A video file or image folder is read as fast as asked: play it at its frame rate.
         recorded = not config.camera.source.isdigit()
         period = 1.0 / config.sim.fps if recorded else 0.0
-        session = LiveSession(robot, english(), schedule, period_s=period, **common)
+        session = LiveSession(robot, language, schedule, period_s=period, **common)
     started = time.perf_counter()
     try:
         chart = session.run()
@@ -102,13 +103,12 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     return EXIT_OK, report
 
 
-def _spoken(config: Config, options: RunOptions, robot):
+def _spoken(config: Config, options: RunOptions, robot, language: CommandLanguage):
     """(schedule, microphone or None) for spoken commands; EngineError says what is missing."""
     from hardware.microphone import Microphone
     from speech.engines import make_recognizer
 
     s = config.speech
-    language = english()
     recognizer = make_recognizer(s.engine, language, s.vosk_model or None)
     microphone = None
     if options.wavs:
@@ -118,7 +118,9 @@ def _spoken(config: Config, options: RunOptions, robot):
         microphone.open()
         stream = microphone.chunks()
     muted = lambda: bool(getattr(robot.speaker, "speaking", False))  # noqa: E731
-    heard = HeardCommands(recognizer, stream, language, s.confidence_threshold, muted)
+    heard = HeardCommands(
+        recognizer, stream, language, s.confidence_threshold, muted, wake_word=s.wake_word
+    )
     return heard, microphone
 
 
@@ -152,6 +154,9 @@ def make_report(session: Session, chart, wall_s: float) -> dict:
         "transcript": list(getattr(session.robot.speaker, "transcript", [])),
         "wall_s": round(wall_s, 2),
     }
+    heard = getattr(session.schedule, "heard", None)
+    if heard is not None:
+        report["heard"] = list(heard)  # what a recogniser made of each utterance
     if isinstance(session, LockstepSession):
         report["follow"] = session.meter.summary()
         report["sim_s"] = round(session.now(), 3)

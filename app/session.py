@@ -66,6 +66,10 @@ class Session:
         self.max_s = max_s
         self.log = SessionLog()
         self._names: tuple[str, ...] | None = None  # None: not looked up yet
+        self._objects: tuple[str, ...] = ()  # the object model's classes, once it is loaded
+        self._listening_key: tuple | None = None
+        self._listening_state = ""
+        self._now: CommandLanguage = language
         self.chart: EvaChart | None = None
         self._step: FollowStep | None = None
         robot.on_follow_step = self._on_follow_step
@@ -78,7 +82,7 @@ class Session:
     def deliver(self, t: float, command: TimedCommand, source: str = "script") -> None:
         """Hand one command to the chart and note how fast a running activity let go."""
         chart = self.chart
-        intent = self._language().parse(command.text)
+        intent = self._listening().parse(command.text)
         self.log.commands.append(
             {"t": round(t, 3), "text": command.text, "intent": intent.name if intent else None}
         )
@@ -95,14 +99,39 @@ class Session:
             self.status.state(chart.state_id)
 
     def _language(self) -> CommandLanguage:
-        """The command language with the names of everyone enrolled so far."""
+        """The command language with everyone enrolled so far and every known object class."""
         people = self.robot.people
         names = tuple(people.names()) if people is not None else ()
         if names != self._names:
             self._names = names
             self.language = self.language.with_slot_values("name", names)
             self._show_people()
+        model = self.robot.objects.loaded() if self.robot.objects is not None else None
+        classes = tuple(model.classes) if model is not None else ()
+        if classes != self._objects:
+            self._objects = classes
+            known = dict(self.language.slots["object"].values)
+            spoken = {" ".join(words): canonical for words, canonical in known.items()}
+            spoken.update({c: c for c in classes if c not in spoken.values()})
+            self.language = self.language.with_slot_values("object", spoken)
         return self.language
+
+    def _listening(self) -> CommandLanguage:
+        """What may be said now: `_language` cut to the intents the chart's state allows.
+
+        A schedule that listens (`listen_for`) is told whenever that changes, so its
+        recogniser's grammar is the one of this moment.
+        """
+        language = self._language()
+        allowed = self.chart.listening_for(language.intents)
+        key = (self._names, self._objects, allowed)
+        if key != self._listening_key:
+            self._listening_key = key
+            self._now = language.restricted_to(allowed)
+            listen_for = getattr(self.schedule, "listen_for", None)
+            if listen_for is not None:
+                listen_for(self._now)
+        return self._now
 
     def _show_people(self) -> None:
         """The enrolled people, each with a thumbnail of a stored crop, for the dashboard."""
@@ -116,6 +145,9 @@ class Session:
         self.status.set_people(shown)
 
     def _deliver_due(self, now: float) -> None:
+        if self.chart.state_id != self._listening_state:
+            self._listening_state = self.chart.state_id  # a new state may allow other words
+            self._listening()
         typed = self.status.due(now) if self.status is not None else ()
         for source, (t, command) in itertools.chain(
             (("script", item) for item in self.schedule.due(now)),
@@ -159,7 +191,7 @@ class LockstepSession(Session):
     def run(self) -> EvaChart:
         self.chart = chart = EvaChart(self.robot)
         if not chart.is_terminated:  # start failed: the devices are released already
-            self._language()  # the grammar and the dashboard know who is enrolled
+            self._listening()  # the grammar and the dashboard know who is enrolled
         following = False
         while not chart.is_terminated:
             self._deliver_due(self.now())
@@ -261,7 +293,7 @@ class LiveSession(Session):
         t0 = time.monotonic()
         self.chart = chart = EvaChart(self.robot)
         if not chart.is_terminated:  # start failed: the devices are released already
-            self._language()  # the grammar and the dashboard know who is enrolled
+            self._listening()  # the grammar and the dashboard know who is enrolled
         capture = CaptureThread(self._read, self.robot.frames, self.meter, self.period_s)
         goals = GoalSender(self.robot.head)
         if not chart.is_terminated:

@@ -13,10 +13,9 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from app.config import Config, set_value
-from app.devices import build
+from app.devices import build, session_language
 from app.session import SimulatedSession
 from speech.command_file import TimedCommand
-from speech.commands import english
 
 # Said once, first: a visitor is enrolled (enrolling on every round would grow the
 # database, which is data, not a leak).
@@ -100,7 +99,7 @@ def soak(config: Config, minutes: float, data: Path | None = None) -> dict:
 
     schedule = SoakSchedule(minutes, warm)
     built = build(config, simulated=True, data=data)
-    session = SimulatedSession(built.robot, built.world, english(), schedule)
+    session = SimulatedSession(built.robot, built.world, session_language(config), schedule)
     start["threads"] = threading.active_count()  # idle, as at the end
     started = time.monotonic()
     with contextlib.redirect_stdout(io.StringIO()):

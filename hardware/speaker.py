@@ -6,15 +6,19 @@ espeak-ng is not installed, so the app still runs on a bare machine.
 
 from __future__ import annotations
 
+import io
 import logging
 import queue
 import shutil
 import subprocess
 import sys
 import threading
+import wave
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
+
+import numpy as np
 
 from hardware.protocols import DeviceError, Speaker
 
@@ -155,7 +159,7 @@ class EspeakSpeaker:
         assert self._program is not None
         # Text goes in on stdin, never argv: a sentence like "--help" stays words.
         # -b 1 reads it as UTF-8 whatever the locale, so names like "José" are said right.
-        command = [self._program, "-v", self.voice, "-s", str(self.rate), "-b", "1", "--stdin"]
+        command = espeak_command(self._program, self.voice, self.rate)
         if wav is not None:
             command += ["-w", str(wav)]
         try:
@@ -189,6 +193,33 @@ class EspeakSpeaker:
             self.name,
             cause,
         )
+
+
+def espeak_command(program: str, voice: str, rate: int) -> list[str]:
+    """espeak-ng reading UTF-8 text from stdin (-b 1, whatever the locale)."""
+    return [program, "-v", voice, "-s", str(rate), "-b", "1", "--stdin"]
+
+
+def synthesize(text: str, voice: str = "en", rate: int = 160, executable: str = "espeak-ng"):
+    """(samples, sample rate) of `text` spoken by espeak-ng: speech for the recogniser when
+    there is no microphone. Raises DeviceError when espeak-ng is missing or fails."""
+    program = shutil.which(executable)
+    if program is None:
+        raise DeviceError("espeak-ng", "is not installed", fix="apt-get install espeak-ng")
+    done = subprocess.run(
+        espeak_command(program, voice, rate) + ["--stdout"],
+        input=text.encode("utf-8", "replace"),
+        capture_output=True,
+        check=False,
+    )
+    if done.returncode != 0 or not done.stdout:
+        cause = done.stderr.decode("utf-8", "replace").strip() or f"exit {done.returncode}"
+        raise DeviceError("espeak-ng", f"could not say {text!r}: {cause}")
+    # --stdout writes a streamed WAV whose header has no sizes: read the PCM after it.
+    with wave.open(io.BytesIO(done.stdout)) as wav:
+        rate_hz = wav.getframerate()
+    pcm = done.stdout[44:]
+    return np.frombuffer(pcm[: len(pcm) // 2 * 2], "<i2"), rate_hz
 
 
 def make_speaker(kind: str, **options: Any) -> Speaker:

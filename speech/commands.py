@@ -12,6 +12,8 @@ from speech.utterance import Intent
 # Politeness and the robot's name around a command do not change what it means. Optional
 # parts are tried present-first, so a bare "hey eva" still reaches a template that says it.
 ENGLISH_AROUND = ("[ [hey] eva [please] | please [eva] ]", "[please]")
+# With the wake word on, a spoken command counts only if it begins with the robot's name.
+ENGLISH_WAKE = ("[hey] eva [please]", "[please]")
 
 
 class CommandLanguage:
@@ -26,9 +28,12 @@ class CommandLanguage:
         templates: Mapping[str, Sequence[str]],
         slots: Mapping[str, Slot] | None = None,
         around: tuple[str, str] = ENGLISH_AROUND,
+        wake: tuple[str, str] = ENGLISH_WAKE,
     ) -> None:
-        """`around` are the optional words before and after every command (name, "please")."""
+        """`around` are the optional words before and after every command (name, "please");
+        `wake` replaces them in `waking()`, where the robot's name is no longer optional."""
         self._slots = dict(slots or {})
+        self._wake = wake
         self._lead, self._trail = (Template.parse(part, ()) for part in around)
         self._templates: dict[str, tuple[Template, ...]] = {}
         for intent, sources in templates.items():
@@ -41,7 +46,10 @@ class CommandLanguage:
             if isinstance(sources, str) or not sources:
                 raise ValueError(f"intent {intent!r} needs a non-empty list of templates")
             self._templates[intent] = tuple(Template.parse(s, self._slots) for s in sources)
-        self._matchers = {
+        self._matchers = self._match_with_around()
+
+    def _match_with_around(self) -> dict[str, tuple[Template, ...]]:
+        return {
             intent: tuple(Template.concat(self._lead, t, self._trail) for t in parsed)
             for intent, parsed in self._templates.items()
         }
@@ -114,6 +122,21 @@ class CommandLanguage:
             *filter(None, (slot.to_jsgf(name) for name, slot in self._slots.items())),
         ]
         return "\n".join(lines) + "\n"
+
+    def waking(self) -> CommandLanguage:
+        """A copy that takes a command only after the wake word ("eva follow me")."""
+        language = copy.copy(self)
+        language._lead, language._trail = (Template.parse(part, ()) for part in self._wake)
+        language._matchers = language._match_with_around()
+        return language
+
+    def restricted_to(self, intents: Iterable[str]) -> CommandLanguage:
+        """A copy that knows only `intents` (those allowed in the chart's current state)."""
+        keep = set(intents)
+        language = copy.copy(self)
+        language._templates = {i: t for i, t in self._templates.items() if i in keep}
+        language._matchers = {i: m for i, m in self._matchers.items() if i in keep}
+        return language
 
     def for_recognition(self, open_values: Iterable[str]) -> CommandLanguage:
         """A copy for recogniser grammars: every open slot closed to `open_values`.
@@ -271,12 +294,27 @@ ENGLISH_TEMPLATES: Mapping[str, Sequence[str]] = MappingProxyType(
 )
 
 
+# Answers to Eva's yes-or-no questions: intents only while a question is open, so a lone
+# "yes" or "no" is no command otherwise (see `answers` below).
+ENGLISH_ANSWERS: Mapping[str, Sequence[str]] = MappingProxyType(
+    {
+        "yes": ("yes [please]", "yeah", "sure", "(ok | okay) [do it]", "do it"),
+        "no": ("no [thanks | thank you]", "nope", "(don't | do not) [do it]"),
+    }
+)
+
+
 def english(
-    names: Iterable[str] = (), objects: Iterable[str] | Mapping[str, str] = OBJECTS
+    names: Iterable[str] = (),
+    objects: Iterable[str] | Mapping[str, str] = OBJECTS,
+    answers: bool = False,
 ) -> CommandLanguage:
-    """The default English commands: `names` (enrolled people) as <name>, `objects` as <object>."""
+    """The default English commands: `names` (enrolled people) as <name>, `objects` as <object>.
+
+    `answers` adds the yes/no intents for the chart, which allows them only while it asks.
+    """
     return CommandLanguage(
-        ENGLISH_TEMPLATES,
+        {**ENGLISH_TEMPLATES, **(ENGLISH_ANSWERS if answers else {})},
         {
             "name": Slot.closed(names),
             "direction": DIRECTIONS,
@@ -291,12 +329,14 @@ ENGLISH = english()
 LANGUAGES = ("en", "de")
 
 
-def command_language(code: str, names: Iterable[str] = ()) -> CommandLanguage:
+def command_language(
+    code: str, names: Iterable[str] = (), answers: bool = False
+) -> CommandLanguage:
     """The command language for a config word ("en" or "de") with `names` enrolled."""
     if code == "en":
-        return english(names)
+        return english(names, answers=answers)
     if code == "de":
         from speech.german import german
 
-        return german(names)
+        return german(names, answers=answers)
     raise ValueError(f"unknown speech language {code!r}; choose one of {', '.join(LANGUAGES)}")

@@ -13,6 +13,7 @@ from speech.commands import NEW_PERSON, CommandLanguage
 from speech.grammar import Slot
 
 GERMAN_AROUND = ("[ [hey | hallo] eva [bitte] | bitte [eva] ]", "[bitte]")
+GERMAN_WAKE = ("[hey | hallo] eva [bitte]", "[bitte]")
 
 GERMAN_DIRECTIONS = Slot.closed(
     {
@@ -83,12 +84,25 @@ GERMAN_TEMPLATES: Mapping[str, Sequence[str]] = MappingProxyType(
 )
 
 
+GERMAN_ANSWERS: Mapping[str, Sequence[str]] = MappingProxyType(
+    {
+        "yes": ("ja [bitte | gerne]", "(ok | okay) [mach das]", "mach das"),
+        "no": ("nein [danke]", "lieber nicht", "(nicht | mach das nicht)"),
+    }
+)
+
+
 def german(
-    names: Iterable[str] = (), objects: Iterable[str] | Mapping[str, str] = GERMAN_OBJECTS
+    names: Iterable[str] = (),
+    objects: Iterable[str] | Mapping[str, str] = GERMAN_OBJECTS,
+    answers: bool = False,
 ) -> CommandLanguage:
-    """The German commands: `names` (enrolled people) as <name>, `objects` as <object>."""
+    """The German commands: `names` (enrolled people) as <name>, `objects` as <object>.
+
+    `answers` adds the yes/no intents, as `speech.commands.english` does.
+    """
     return CommandLanguage(
-        GERMAN_TEMPLATES,
+        {**GERMAN_TEMPLATES, **(GERMAN_ANSWERS if answers else {})},
         {
             "name": Slot.closed(names),
             "direction": GERMAN_DIRECTIONS,
@@ -96,6 +110,7 @@ def german(
             "object": Slot.closed(objects),
         },
         around=GERMAN_AROUND,
+        wake=GERMAN_WAKE,
     )
 
 

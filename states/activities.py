@@ -17,6 +17,7 @@ from states.classify_object import ClassifyObject, FindObject
 from states.follow_face import FollowFace
 from states.frame_clock import FrameClock, FrameSynchronisedDepth
 from states.learn_person import LearnPerson, who_am_i
+from states.replies import say
 from states.robot import Robot
 
 # Frames "who am I" looks at: enough to outvote a blink, short enough to feel instant.
@@ -56,28 +57,32 @@ def classify(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Ru
         )
         if "object" not in slots:
             answer = look.look(cancelled)
-            return answer.sentence() + "." if answer is not None else None
+            return answer.sentence(robot.language) if answer is not None else None
         finder = FindObject(slots["object"], look, robot.head, clock)
         answer = finder.find(cancelled)
-        return finder.sentence(answer) + "." if answer is not None else None
+        return finder.sentence(answer, robot.language) if answer is not None else None
 
     return run
 
 
 def learn(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
-    """learn person <name>: collect crops, train, store; a known name gets more images."""
+    """learn person <name>: collect crops, train, store; a known name gets more images.
+
+    The chart has asked before a known name gets here: starting means the person said yes.
+    """
     people = robot.people
     name = slots.get("person", "")
+    language = robot.language
 
     def run(cancelled: threading.Event) -> str | None:
         if people is None:
             raise DeviceError("face database", "none is open")
         if not name:
-            return "Please tell me your name: say learn person and your name."
+            return say(language, "ask_name")
         try:
             validate_name(name)
         except FaceDBError as err:
-            return f"I cannot take that name: {err}."
+            return say(language, "bad_name", error=err)
         merge = people.knows(name)
         activity = LearnPerson(
             name,
@@ -90,13 +95,9 @@ def learn(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
         )
         result = activity.run(cancelled)
         if cancelled.is_set() or not result.added:
-            return None if cancelled.is_set() else f"I could not see your face well, {name}."
+            return None if cancelled.is_set() else say(language, "face_unclear", person=name)
         people.learned(result.recognizer)
-        return (
-            f"Nice to meet you, {name}."
-            if not merge
-            else f"Thank you, {name}, I know you better now."
-        )
+        return say(language, "know_better" if merge else "met", person=name)
 
     return run
 
@@ -111,7 +112,7 @@ def identify(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Ru
         if cancelled.is_set():
             return None
         recognizer = robot.people.recognizer if robot.people is not None else None
-        return who_am_i(taken, robot.detector, recognizer).reply
+        return who_am_i(taken, robot.detector, recognizer).sentence(robot.language)
 
     return run
 

@@ -3,7 +3,8 @@
 Every command arrives as the event `command` with its Intent (None when the
 words were no command). `plan` decides what Eva answers and where it goes
 after answering; the response state speaks and moves on by eventless
-transitions. The activities (follow_face, learn_person, classify_object,
+transitions. "learn person X" for someone already known first asks (state confirm)
+and only a "yes" learns more of them. The activities (follow_face, learn_person, classify_object,
 who_am_i) run as `invoke` threads that any command preempts; one that finishes
 by itself answers through response with the sentence it returned.
 """
@@ -11,13 +12,21 @@ by itself answers through response with the sentence it returned.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable
+from dataclasses import replace
 
 from statemachine import State, StateChart
 
 from hardware.protocols import DeviceError, HeadPose
 from speech.utterance import Intent
 from states.activities import BUILDERS
-from states.replies import LOOK_POSES, failure_reply, reply_for
+from states.replies import (
+    LOOK_POSES,
+    allowed_intents,
+    confirmation_reply,
+    failure_reply,
+    reply_for,
+)
 from states.robot import Robot
 
 
@@ -31,6 +40,7 @@ class EvaChart(StateChart):
     learn_person = State()
     classify_object = State()
     who_am_i = State()
+    confirm = State()  # a yes-or-no question is open (learning a known person again)
     end = State(final=True)
 
     # start: every device answered -> wait for commands; otherwise give up cleanly.
@@ -44,6 +54,7 @@ class EvaChart(StateChart):
         | learn_person.to(response, before="plan")
         | classify_object.to(response, before="plan")
         | who_am_i.to(response, before="plan")
+        | confirm.to(response, before="plan")
     )
 
     # An activity that finished says its answer; one that failed says why.
@@ -63,6 +74,7 @@ class EvaChart(StateChart):
     response.to(learn_person, cond="learning")
     response.to(classify_object, cond="classifying")
     response.to(who_am_i, cond="identifying")
+    response.to(confirm, cond="asking")
     response.to(main)
 
     def __init__(self, robot: Robot, **kwargs):
@@ -72,6 +84,7 @@ class EvaChart(StateChart):
         self.reply = ""
         self.next_state = "main"
         self.slots: dict[str, str] = {}
+        self.question_about = ""  # the person whom a yes would learn again
         self.look_goal: HeadPose | None = None
         self._run = None
         self._frames = None
@@ -99,14 +112,31 @@ class EvaChart(StateChart):
     def identifying(self) -> bool:
         return self.next_state == "who_am_i"
 
+    def asking(self) -> bool:
+        return self.next_state == "confirm"
+
     # -- actions ------------------------------------------------------------------------
 
     def plan(self, intent: Intent | None = None, text: str = "") -> None:
         """Choose the answer and the next state for a command (None: not understood)."""
-        busy = any(state.is_active for state in self._activity_states())
-        last = self.reply or None
-        self.reply, self.next_state = reply_for(intent, busy, self.robot.language, last)
+        last, language = self.reply or None, self.robot.language
+        people = self.robot.people
+        if intent is not None and people is not None and "person" in intent.slots:
+            # A known person keeps the stored spelling of their name ("anna" -> "Anna").
+            stored = people.known_as(intent.slots["person"])
+            if stored is not None:
+                intent = replace(intent, slots={**intent.slots, "person": stored})
         self.slots = dict(intent.slots) if intent is not None else {}
+        if self.confirm.is_active:
+            person = self.question_about
+            self.reply, self.next_state = confirmation_reply(intent, person, language, last)
+            if self.next_state == "learn_person":
+                self.slots = {"person": person}
+        else:
+            knows = people.knows if people is not None else (lambda name: False)
+            self.reply, self.next_state = reply_for(intent, self.busy, language, last, knows)
+            if self.next_state == "confirm":
+                self.question_about = self.slots["person"]
         self.look_goal = None
         if intent is not None and intent.name in ("look", "sleep"):
             self.look_goal = LOOK_POSES[intent.slots.get("direction", intent.name)]
@@ -116,7 +146,7 @@ class EvaChart(StateChart):
 
     def plan_failure(self, error: Exception | None = None) -> None:
         self.problems.append(str(error))
-        self.reply, self.next_state = failure_reply(error), "main"
+        self.reply, self.next_state = failure_reply(error, self.robot.language), "main"
         self.look_goal = None
 
     def on_enter_state(self, target: State) -> None:
@@ -175,6 +205,10 @@ class EvaChart(StateChart):
     @property
     def state_id(self) -> str:
         return next(iter(self.configuration)).id if self.configuration else "end"
+
+    def listening_for(self, intents: Iterable[str]) -> frozenset[str]:
+        """Which of a language's `intents` may be said now (the recogniser's grammar)."""
+        return allowed_intents(intents, asking=self.confirm.is_active)
 
     @property
     def busy(self) -> bool:

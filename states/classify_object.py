@@ -22,6 +22,7 @@ from hardware.protocols import Clock, HeadPose, PanTiltHead
 from perception.object_classifier import Prediction
 from perception.pointcloud import Cloud, CloudError
 from perception.segmentation import SegmentSettings, object_in_front, segment
+from states.replies import say
 
 
 class Classifier(Protocol):
@@ -53,10 +54,10 @@ class ObjectAnswer:
     def found(self) -> bool:
         return self.label is not None
 
-    def sentence(self) -> str:
+    def sentence(self, language: str = "en") -> str:
         if self.label is None:
-            return "I can't find an object in front of me"
-        return f"This is a {self.label}, I am {round(100 * self.probability)} % sure"
+            return say(language, "no_object")
+        return say(language, "this_is", object=self.label, percent=round(100 * self.probability))
 
 
 def average_frames(frames: Sequence[DepthFrame]) -> Cloud:
@@ -202,7 +203,7 @@ class FindObject:
             self.clock.sleep(0.05)
         return False
 
-    def sentence(self, answer: ObjectAnswer) -> str:
+    def sentence(self, answer: ObjectAnswer, language: str = "en") -> str:
         if answer.found:
-            return f"Here is the {answer.label}"
-        return f"I could not find a {self.target}"
+            return say(language, "here_is", object=answer.label)
+        return say(language, "not_found", object=self.target)

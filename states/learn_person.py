@@ -26,6 +26,7 @@ from perception.face_detector import FaceDetector
 from perception.face_filter import FaceFilter
 from perception.geometry import Box
 from perception.recognizer import NO_FACE, UNKNOWN, FaceRecognizer
+from states.replies import say
 
 
 @dataclass(frozen=True)
@@ -160,13 +161,12 @@ class WhoAmI:
 
     name: str
 
-    @property
-    def reply(self) -> str:
+    def sentence(self, language: str = "en") -> str:
         if self.name == NO_FACE:
-            return "I can't see a face."
+            return say(language, "no_face")
         if self.name == UNKNOWN:
-            return "I don't know you yet."
-        return f"You are {self.name}."
+            return say(language, "unknown_person")
+        return say(language, "you_are", name=self.name)
 
 
 def who_am_i(

@@ -39,7 +39,11 @@ class People:
         return self.db.names()
 
     def knows(self, name: str) -> bool:
-        return any(n.casefold() == name.casefold() for n in self.names())
+        return self.known_as(name) is not None
+
+    def known_as(self, name: str) -> str | None:
+        """The stored spelling of `name` ("anna" -> "Anna"), None if nobody has it."""
+        return next((n for n in self.names() if n.casefold() == name.casefold()), None)
 
     def learned(self, recognizer: FaceRecognizer | None) -> None:
         if recognizer is not None:

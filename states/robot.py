@@ -34,6 +34,10 @@ class LazyModel:
             self._model = self._load()
         return self._model
 
+    def loaded(self):
+        """The model if it has been loaded, else None (without loading it)."""
+        return self._model
+
 
 class WallClock:
     """Real time, for real devices."""

@@ -14,7 +14,7 @@ from hardware.opencv_camera import OpenCVCamera
 from hardware.protocols import Frame
 from hardware.sim.head import SimulatedHead
 from hardware.speaker import TranscriptSpeaker
-from speech.commands import ENGLISH
+from speech.commands import command_language, english
 from states.chart import EvaChart
 from states.replies import NOT_UNDERSTOOD
 from states.robot import Robot
@@ -39,8 +39,13 @@ def make_robot(source, head=None):
     )
 
 
+def chart_language():
+    return english(answers=True)
+
+
 def say(chart, text):
-    chart.send("command", intent=ENGLISH.parse(text), text=text)
+    language = chart_language()
+    chart.send("command", intent=language.parse(text), text=text)
 
 
 def wait_until(predicate, timeout=3.0):
@@ -192,3 +197,61 @@ def test_what_is_this_without_a_depth_camera_is_reported(image_folder):
     assert wait_until(lambda: chart.state_id == "main")
     assert any("depth camera" in p for p in chart.problems)
     assert "depth camera" in robot.speaker.transcript[-1]
+
+
+def enrolled_anna(image_folder, tmp_path):
+    from facedb.store import StoredFace
+
+    robot = make_robot_with_people(image_folder, tmp_path)
+    crops = [StoredFace(np.full((100, 100), i, np.uint8), source="test") for i in range(3)]
+    robot.people.db.add("Anna", crops)
+    return robot
+
+
+def test_learning_a_known_person_asks_first_and_no_adds_nothing(image_folder, tmp_path):
+    robot = enrolled_anna(image_folder, tmp_path)
+    chart = EvaChart(robot)
+    say(chart, "learn person anna")
+    assert chart.state_id == "confirm"
+    assert "Shall I learn more of Anna's face?" in robot.speaker.transcript[-1]
+    # while the question is open only answers (and stop, goodbye, again) may be said
+    allowed = chart.listening_for(chart_language().intents)
+    assert {"yes", "no", "stop"} <= allowed and "follow" not in allowed
+    say(chart, "follow me")  # not an answer: asked again, still waiting
+    assert chart.state_id == "confirm"
+    assert robot.speaker.transcript[-1] == "Please say yes or no."
+    say(chart, "no")
+    assert chart.state_id == "main"
+    assert robot.speaker.transcript[-1] == "OK, I learn nothing more of Anna."
+    assert robot.people.db.people()[0].images == 3
+
+
+def test_yes_learns_more_of_the_known_person(image_folder, tmp_path):
+    robot = enrolled_anna(image_folder, tmp_path)
+    chart = EvaChart(robot)
+    say(chart, "learn person ANNA")
+    say(chart, "yes")
+    assert chart.state_id == "learn_person"
+    assert chart.slots == {"person": "Anna"}
+    assert robot.speaker.transcript[-1] == "Please look at me, Anna."
+    say(chart, "stop")  # preempted: still only the three first crops
+    assert chart.state_id == "main"
+    assert robot.people.db.people()[0].images == 3
+
+
+def test_yes_without_a_question_is_not_understood(image_folder):
+    robot = make_robot(image_folder)
+    chart = EvaChart(robot)
+    assert "yes" not in chart.listening_for(chart_language().intents)
+    say(chart, "yes")
+    assert robot.speaker.transcript[-1] == NOT_UNDERSTOOD
+    assert chart.state_id == "main"
+
+
+def test_replies_follow_the_robot_language(image_folder, tmp_path):
+    robot = make_robot_with_people(image_folder, tmp_path)
+    robot.language = "de"
+    chart = EvaChart(robot)
+    chart.send("command", intent=command_language("de").parse("wer bin ich"), text="wer bin ich")
+    assert feed_frames(robot, lambda: chart.state_id == "main")
+    assert robot.speaker.transcript == ["Lass mich dich ansehen.", "Ich sehe kein Gesicht."]

@@ -15,7 +15,7 @@ def test_run_sim_skips_garbage_lines_and_answers_the_rest(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "commands.txt:2:" in result.stderr and "commands.txt:3:" in result.stderr
     assert "Eva: Hello, I am Eva." in result.stdout
-    assert "Eva: Sorry, I did not understand that." in result.stdout
+    assert "Eva: Sorry, please say that again." in result.stdout
     assert "Eva: Goodbye!" in result.stdout
 
 

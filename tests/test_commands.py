@@ -473,3 +473,27 @@ def test_jsgf_is_accepted_by_pocketsphinx(named, tmp_path):
             assert fsg.accept(phrase) != ("<" in phrase), phrase
         assert fsg.accept("hey eva please look left please")
         assert not fsg.accept("apple")
+
+
+def test_answers_are_intents_only_when_asked_for():
+    assert english().parse("yes") is None  # a lone "yes" is no command
+    with_answers = english(answers=True)
+    assert with_answers.parse("yes please").name == "yes"
+    assert with_answers.parse("no thanks").name == "no"
+    assert command_language("de", answers=True).parse("nein danke").name == "no"
+
+
+def test_restricted_language_knows_only_the_intents_allowed_now():
+    asking = english(answers=True).restricted_to({"yes", "no", "stop"})
+    assert set(asking.intents) == {"yes", "no", "stop"}
+    assert asking.parse("follow me") is None and asking.parse("stop").name == "stop"
+    assert "<follow>" not in asking.to_jsgf() and "<yes>" in asking.to_jsgf()
+
+
+def test_wake_word_makes_the_name_obligatory():
+    waking = english().waking()
+    assert waking.parse("follow me") is None
+    assert waking.parse("eva follow me").name == "follow"
+    assert waking.parse("hey eva stop please").name == "stop"
+    assert command_language("de").waking().parse("folge mir") is None
+    assert command_language("de").waking().parse("hallo eva folge mir").name == "follow"

@@ -72,9 +72,9 @@ def test_who_am_i_names_the_enrolled_person_and_says_when_no_face_is_seen(enroll
     _, result = enrolled
     detector = FaceDetector()
     answer = who_am_i(frames_of(walk_scenario(1), [4.0, 4.1, 4.2]), detector, result.recognizer)
-    assert answer.reply == "You are Astronaut."
+    assert answer.sentence() == "You are Astronaut."
     empty = World(seed=0)
-    assert who_am_i(frames_of(empty, [0.0, 0.1]), detector, result.recognizer).reply == (
+    assert who_am_i(frames_of(empty, [0.0, 0.1]), detector, result.recognizer).sentence() == (
         "I can't see a face."
     )
 
@@ -84,7 +84,7 @@ def test_a_stranger_is_not_named_after_the_enrolled_person(enrolled, tmp_path):
     world = World(seed=0)
     world.add_person(second_person([WALK_PATH[0]]))
     answer = who_am_i(frames_of(world, [0.0, 0.2, 0.4]), FaceDetector(), result.recognizer)
-    assert answer.reply == "I don't know you yet."
+    assert answer.sentence() == "I don't know you yet."
 
 
 def test_stop_during_enrollment_adds_nothing(tmp_path):

@@ -18,6 +18,11 @@ def register(cli: Commands) -> None:
     demo = cli.top.add_parser("demo", help="a scripted session in the simulated world")
     add_common(demo)
     _session_flags(demo)
+    demo.add_argument(
+        "--speak",
+        action="store_true",
+        help="say the script with espeak-ng into the recogniser (default: hand it over as text)",
+    )
     demo.set_defaults(handler=_demo)
 
     run = cli.top.add_parser("run", help="run Eva on the configured devices")
@@ -81,7 +86,7 @@ def config_of(args: argparse.Namespace) -> Config:
 def _demo(args: argparse.Namespace) -> int:
     options = RunOptions(video=args.video, report=args.report)
     _dashboard_options(options, args)
-    return run_demo(config_of(args), options)
+    return run_demo(config_of(args), options, spoken=args.speak)
 
 
 def _dashboard_options(options: RunOptions, args: argparse.Namespace) -> None:

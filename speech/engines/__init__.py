@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import os
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -52,9 +52,16 @@ def listen(
     stream: Iterable[np.ndarray],
     endpointer: Endpointer | None = None,
     offset: float = 0.0,
+    before_decode: Callable[[], None] | None = None,
 ) -> Iterator[Utterance]:
-    """Every utterance in `stream`, with start and end in seconds from `offset`."""
+    """Every utterance in `stream`, with start and end in seconds from `offset`.
+
+    `before_decode` runs before each utterance is decoded, in this thread: the moment a
+    new grammar can be given to the recogniser.
+    """
     for segment in (endpointer or Endpointer()).segments(stream):
+        if before_decode is not None:
+            before_decode()
         heard = recognizer.decode(chunks(segment.samples))
         yield Utterance(
             heard.text,

@@ -1,0 +1,77 @@
+"""Whole simulated sessions as a user has them: questions Eva asks, German, the wake word."""
+
+from app.config import Config, set_value
+from app.runner import RunOptions, run_session
+
+
+def session(tmp_path, script, **settings):
+    """The transcript and report of a simulated session driven by `script` lines."""
+    commands = tmp_path / "commands.txt"
+    commands.write_text(script, encoding="utf-8")
+    config = Config()
+    for key, value in {"speaker.kind": "transcript", "objects.depth": "none", **settings}.items():
+        set_value(config, key, value)
+    options = RunOptions(simulated=True, commands=str(commands), data_dir=str(tmp_path / "data"))
+    code, report = run_session(config, options)
+    assert code == 0, report["problems"]
+    return report["transcript"], report
+
+
+def test_learning_someone_known_again_waits_for_yes_or_no(tmp_path):
+    transcript, report = session(
+        tmp_path,
+        "0.5 learn person Anna\n"
+        "6.0 learn person anna\n"
+        "7.0 follow me\n"  # no answer to the question: asked again
+        "8.0 no\n"
+        "9.0 yes\n"  # the question is closed now
+        "10.0 goodbye\n",
+        **{"faces.images_per_person": 10},
+    )
+    assert transcript == [
+        "Please look at me, Anna.",
+        "Nice to meet you, Anna.",
+        "I already know Anna. Shall I learn more of Anna's face? Please say yes or no.",
+        "Please say yes or no.",
+        "OK, I learn nothing more of Anna.",
+        "Sorry, please say that again.",
+        "Goodbye!",
+    ]
+    assert "confirm" in report["states"] and "follow_face" not in report["states"]
+
+
+def test_yes_learns_more_of_a_known_person(tmp_path):
+    from facedb import FaceDB
+
+    transcript, _ = session(
+        tmp_path,
+        "0.5 learn person Anna\n6.0 learn person Anna\n7.0 yes\n13.0 goodbye\n",
+        **{"faces.images_per_person": 10},
+    )
+    assert transcript[-2:] == ["Thank you, Anna, I know you better now.", "Goodbye!"]
+    db = FaceDB(tmp_path / "data")
+    assert [(p.name, p.images) for p in db.people()] == [("Anna", 20)]
+    db.close()
+
+
+def test_german_config_talks_german(tmp_path):
+    transcript, report = session(
+        tmp_path,
+        "0.5 hallo\n1.5 wer bin ich\n3.0 folge mir\n5.0 stopp\n6.0 tschüss\n",
+        **{"speech.language": "de"},
+    )
+    assert transcript == [
+        "Hallo, ich bin Eva.",
+        "Lass mich dich ansehen.",
+        "Ich kenne dich noch nicht.",
+        "OK, ich folge dir.",
+        "OK, ich habe aufgehört.",
+        "Tschüss!",
+    ]
+    assert [c["intent"] for c in report["commands"]] == [
+        "hello",
+        "who_am_i",
+        "follow",
+        "stop",
+        "goodbye",
+    ]
