@@ -92,3 +92,28 @@ def test_bad_input_gets_one_clear_error_and_loses_nothing(tmp_path, capsys):
     db_file.write_bytes(b"garbage" * 100)
     code, _, err = eva(capsys, "people", "list", "--data-dir", data)
     assert code == 2 and "damaged" in err and db_file.read_bytes() == b"garbage" * 100
+
+
+def test_merge_adds_images_to_a_known_person_only_when_asked(tmp_path, capsys):
+    data = str(tmp_path / "data")
+    good = str(crops_dir(tmp_path / "good"))
+    eva(capsys, "people", "add", "Anna", "--from-dir", good, "--cropped", "--data-dir", data)
+    code, _, err = eva(
+        capsys, "people", "add", "anna", "--from-dir", good, "--cropped", "--data-dir", data
+    )
+    assert code == 2 and "--merge" in err
+    code, out, _ = eva(
+        capsys,
+        "people",
+        "add",
+        "anna",
+        "--from-dir",
+        good,
+        "--cropped",
+        "--merge",
+        "--data-dir",
+        data,
+    )
+    assert code == 0 and "Anna" in out
+    _, out, _ = eva(capsys, "people", "list", "--json", "--data-dir", data)
+    assert json.loads(out) == [{"name": "Anna", "images": 12}]

@@ -28,6 +28,9 @@ def register(cli: Commands) -> None:
     add.add_argument("name")
     add.add_argument("--from-dir", required=True, metavar="DIR")
     add.add_argument("--cropped", action="store_true", help="the images are face crops already")
+    add.add_argument(
+        "--merge", action="store_true", help="NAME is known: add these images to that person"
+    )
     add.set_defaults(handler=_add)
     remove = sub.add_parser("remove", help="forget a person")
     remove.add_argument("name")
@@ -94,8 +97,13 @@ def faces_from_dir(folder: str | Path, cropped: bool) -> list[StoredFace]:
 def _add(args: argparse.Namespace) -> int:
     faces = faces_from_dir(args.from_dir, args.cropped)
     with _db(args) as db:
-        info = db.add(args.name, faces)
-    print(f"added {info.name} with {info.images} images")
+        known = db.find(args.name)
+        if known is not None and not args.merge:
+            raise FaceDBError(
+                f"person {known!r} is already known; add --merge to give them these images"
+            )
+        info = db.add(args.name, faces, merge=args.merge)
+    print(f"added {len(faces)} images to {info.name}, who has {info.images} now")
     return 0
 
 
