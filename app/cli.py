@@ -14,6 +14,8 @@ import pkgutil
 import sys
 from dataclasses import dataclass
 
+from threadpoolctl import threadpool_limits
+
 import app.commands
 from app.config import ConfigError
 from hardware.protocols import DeviceError
@@ -63,6 +65,9 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.DEBUG if getattr(args, "verbose", False) else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
     )
+    # One BLAS thread: Eva's own threads (capture, activity, listening) already fill a
+    # small CPU, and idle BLAS threads spinning beside them made segmentation 2x slower.
+    threadpool_limits(1, user_api="blas")
     try:
         return args.handler(args)
     except (ConfigError, OSError, ValueError, DeviceError, EngineError) as err:
