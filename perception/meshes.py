@@ -107,26 +107,44 @@ def resting_pose(mesh: Mesh, size: float = 0.2) -> Mesh:
     The pose is the most probable stable pose of the convex hull (the face it would
     settle on if dropped), which needs no up axis from the file.
     """
+    return max(stable_poses(mesh, size), key=lambda pose: pose[1])[0]
+
+
+def stable_poses(
+    mesh: Mesh, size: float = 0.2, min_probability: float = 0.01
+) -> list[tuple[Mesh, float]]:
+    """Every pose `mesh` can rest in on a table, with the probability that it lands in it.
+
+    The mesh is scaled so its longest side is `size` metres; each pose stands on
+    z = 0, centred in x, y. Poses come from the convex hull (trimesh's stable poses:
+    where a dropped hull settles), so no up axis is needed from the file; those less
+    likely than `min_probability` are left out, and the rest are renormalised.
+    """
     used = np.unique(mesh.faces)
     vertices = mesh.vertices - mesh.vertices[used].mean(axis=0)
     vertices *= size / np.ptp(vertices[used], axis=0).max()
-    moved = Mesh(vertices, mesh.faces, mesh.name)
-    transform = _stable_transform(moved)
-    vertices = vertices @ transform[:3, :3].T + transform[:3, 3]
-    lo, hi = vertices[used].min(axis=0), vertices[used].max(axis=0)
-    vertices -= [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]
-    return Mesh(vertices, mesh.faces, mesh.name)
+    transforms, probabilities = _stable_transforms(Mesh(vertices, mesh.faces, mesh.name))
+    keep = probabilities >= min(min_probability, probabilities.max())
+    poses = []
+    for transform, probability in zip(transforms[keep], probabilities[keep], strict=True):
+        moved = vertices @ transform[:3, :3].T + transform[:3, 3]
+        lo, hi = moved[used].min(axis=0), moved[used].max(axis=0)
+        moved -= [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]
+        poses.append((Mesh(moved, mesh.faces, mesh.name), float(probability)))
+    total = sum(p for _, p in poses)
+    return [(m, p / total) for m, p in poses]
 
 
-def _stable_transform(mesh: Mesh) -> np.ndarray:
+def _stable_transforms(mesh: Mesh) -> tuple[np.ndarray, np.ndarray]:
     try:
         hull = mesh.to_trimesh().convex_hull
         transforms, probabilities = hull.compute_stable_poses(n_samples=1, threshold=0.0)
     except Exception:  # degenerate (flat) hulls: keep the file's orientation
-        return np.eye(4)
-    if len(transforms) == 0:
-        return np.eye(4)
-    return np.asarray(transforms[int(np.argmax(probabilities))])
+        transforms, probabilities = [], []
+    probabilities = np.nan_to_num(np.asarray(probabilities, dtype=np.float64))
+    if len(transforms) == 0 or probabilities.max() <= 0:
+        return np.eye(4)[None], np.ones(1)
+    return np.asarray(transforms), probabilities
 
 
 def mesh_files(folder: str | os.PathLike[str]) -> list[Path]:

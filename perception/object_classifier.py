@@ -1,7 +1,9 @@
 """The object classifier: a random forest on ESF descriptors of views rendered from meshes.
 
 Thesis 5.3: one folder of meshes per class, clouds rendered from many viewpoints,
-ESF per view, a random forest. The trained model is stored with skops (no
+ESF per view, a random forest. Each view's ESF is followed by a few cheap shape
+features (perception/shape_features.py: proportions and profiles) that lift
+accuracy on object instances the forest never saw. The trained model is stored with skops (no
 pickle: loading refuses any type that is not a plain scikit-learn/numpy one)
 together with its classes, the ESF and view settings and a hash of the meshes.
 """
@@ -12,17 +14,19 @@ import csv
 import hashlib
 import os
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 from sklearn.ensemble import RandomForestClassifier
 
 from perception.esf import EsfSettings, esf
-from perception.meshes import Mesh, MeshError, load_mesh, mesh_files, resting_pose
+from perception.meshes import Mesh, MeshError, load_mesh, mesh_files, stable_poses
+from perception.pointcloud import Cloud
 from perception.render_views import ViewSettings, render_views
+from perception.shape_features import shape_features
 
-FORMAT = "eva-object-model/1"
+FORMAT = "eva-object-model/2"  # /2: ESF followed by the shape features
 # the one type a fitted forest holds beyond skops's default trust (the trees' arrays)
 TRUSTED = ("sklearn.tree._tree.Tree",)
 
@@ -95,25 +99,49 @@ def dataset_hash(items: list[MeshItem]) -> str:
     return digest.hexdigest()
 
 
+def describe(points: np.ndarray, settings: EsfSettings) -> np.ndarray:
+    """The classifier's input for one object's points: ESF then the shape features."""
+    return np.concatenate([esf(points, settings), shape_features(points)])
+
+
+def training_views(mesh: Mesh, views: ViewSettings, size_m: float | None = 0.2) -> list[Cloud]:
+    """The rendered views of a mesh that show enough of it to describe (50+ points).
+
+    The mesh is first scaled to `size_m` and put in its likeliest resting pose, or
+    with `views.poses == "sampled"` each view's pose is drawn by its probability;
+    None means the mesh already stands on z = 0 at its real size.
+    """
+    if size_m is None:
+        clouds = render_views(mesh, views)
+    else:
+        poses = stable_poses(mesh, size_m)
+        if views.poses == "likeliest":
+            poses = [max(poses, key=lambda pose: pose[1])]
+        weights = np.array([p for _, p in poses])
+        rng = np.random.default_rng(views.seed)
+        chosen = rng.choice(len(poses), size=views.views, p=weights / weights.sum())
+        clouds = []
+        for k in np.unique(chosen):
+            seeded = replace(views, views=int(np.sum(chosen == k)), seed=views.seed * 1000 + k)
+            clouds += render_views(poses[k][0], seeded)
+    clouds = [c for c in clouds if len(c) >= 50]
+    if not clouds:
+        raise MeshError(f"{mesh.name}: no view shows enough of the mesh to describe")
+    return clouds
+
+
 def view_descriptors(
     mesh: Mesh, views: ViewSettings, settings: EsfSettings, size_m: float | None = 0.2
 ) -> tuple[np.ndarray, np.ndarray]:
-    """ESF of every rendered view of a mesh (views x 640) and the points per view.
-
-    The mesh is first scaled to `size_m` and put in its resting pose; None means
-    it already stands on z = 0 at its real size.
-    """
-    placed = mesh if size_m is None else resting_pose(mesh, size_m)
-    clouds = [c for c in render_views(placed, views) if len(c) >= 50]
-    if not clouds:
-        raise MeshError(f"{mesh.name}: no view shows enough of the mesh to describe")
-    features = np.stack([esf(c.points, settings) for c in clouds])
+    """`describe` of every training view of a mesh (one row per view) and points per view."""
+    clouds = training_views(mesh, views, size_m)
+    features = np.stack([describe(c.points, settings) for c in clouds])
     return features, np.array([len(c) for c in clouds])
 
 
 @dataclass(frozen=True, eq=False)
 class Descriptors:
-    """ESF of every view of every mesh of a data set; `mesh` indexes `items` per row."""
+    """Descriptors of every view of every mesh of a data set; `mesh` indexes `items` per row."""
 
     items: tuple[MeshItem, ...]
     X: np.ndarray
@@ -139,11 +167,12 @@ def describe_dataset(
 ) -> Descriptors:
     """Descriptors of all meshes; each mesh's views get their own seed (from its position).
 
-    With `cache`, each mesh's descriptors are kept in an .npz named by a hash of the
-    file and the settings, so re-running an evaluation renders nothing twice.
+    With `cache`, each mesh's rendered views and their ESF (the expensive part) are
+    kept in an .npz named by a hash of the file and the settings, so re-running an
+    evaluation renders nothing twice; the cheap shape features are recomputed.
     """
     jobs = [
-        (item.path, ViewSettings(**{**asdict(views), "seed": views.seed + k}), settings, cache)
+        (item.path, replace(views, seed=views.seed + k), settings, cache)
         for k, item in enumerate(items)
     ]
     if workers > 1:
@@ -170,18 +199,25 @@ def _describe_cached(path: Path, views: ViewSettings, settings: EsfSettings, cac
         key = Path(cache) / f"{digest.hexdigest()[:24]}.npz"
         if key.is_file():
             with np.load(key) as stored:
-                return stored["X"], stored["points"]
-    X, points = view_descriptors(load_mesh(path), views, settings)
+                lengths, points, values = stored["points"], stored["clouds"], stored["esf"]
+            clouds = np.split(points, np.cumsum(lengths)[:-1])
+            shapes = np.stack([shape_features(c) for c in clouds])
+            return np.hstack([values, shapes]), lengths
+    clouds = training_views(load_mesh(path), views)
+    values = np.stack([esf(c.points, settings) for c in clouds])
+    shapes = np.stack([shape_features(c.points) for c in clouds])
+    lengths = np.array([len(c) for c in clouds])
     if key is not None:
         key.parent.mkdir(parents=True, exist_ok=True)
         partial = key.with_suffix(".partial.npz")
-        np.savez(partial, X=X, points=points)
+        points = np.concatenate([c.points for c in clouds]).astype(np.float32)
+        np.savez(partial, esf=values, points=lengths, clouds=points)
         os.replace(partial, key)
-    return X, points
+    return np.hstack([values, shapes]), lengths
 
 
 class ObjectClassifier:
-    """Random forest on ESF vectors, scikit-learn style: configure, `fit(X, y)`, `predict`."""
+    """Random forest on descriptors, scikit-learn style: configure, `fit(X, y)`, `predict`."""
 
     def __init__(
         self,
@@ -234,7 +270,7 @@ class ObjectModel:
 
     def classify(self, points: np.ndarray) -> Prediction:
         """Label and probability for one object's points (N x 3, metres)."""
-        p = self.classifier.predict_proba(esf(points, self.esf)[None])[0]
+        p = self.classifier.predict_proba(describe(points, self.esf)[None])[0]
         best = int(np.argmax(p))
         return Prediction(
             self.classes[best], float(p[best]), dict(zip(self.classes, map(float, p), strict=True))
@@ -298,8 +334,13 @@ def load_model(path: str | os.PathLike[str]) -> ObjectModel:
     if foreign:
         raise ModelError(f"{path}: model holds types that are not trusted: {', '.join(foreign)}")
     state = skops.io.load(path, trusted=list(untrusted))
-    if not isinstance(state, dict) or state.get("format") != FORMAT:
+    if not isinstance(state, dict) or not str(state.get("format", "")).startswith("eva-object"):
         raise ModelError(f"{path}: not an Eva object model (format {FORMAT} expected)")
+    if state["format"] != FORMAT:
+        raise ModelError(
+            f"{path}: model format {state['format']} is from an older Eva ({FORMAT} expected);"
+            " train it again with `eva objects train`"
+        )
     classifier = ObjectClassifier(**state["params"])
     classifier.forest_ = state["forest"]
     classifier.classes_ = classifier.forest_.classes_

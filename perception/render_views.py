@@ -39,7 +39,12 @@ class ViewSettings:
     surface_samples: int = 120_000
     noise: bool = True
     table_cut_m: float = 0.006  # plane removal takes the object's lowest millimetres too
+    poses: str = "likeliest"  # a mesh's resting pose: "likeliest", or "sampled" per view
     seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.poses not in ("likeliest", "sampled"):
+            raise ValueError(f"view poses must be 'likeliest' or 'sampled', not {self.poses!r}")
 
 
 def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:

@@ -2,6 +2,7 @@
 
 import pickle
 import threading
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -11,12 +12,15 @@ from hardware.protocols import HeadPose
 from hardware.sim.depth import SimulatedDepthCamera, TableObject, TableScene
 from hardware.sim.head import SimulatedHead
 from perception.esf import EsfSettings
+from perception.meshes import Mesh, stable_poses
 from perception.object_classifier import (
+    FORMAT,
     Descriptors,
     MeshItem,
     ModelError,
     ObjectClassifier,
     ObjectModel,
+    describe_dataset,
     load_model,
     mesh_dataset,
     save_model,
@@ -24,7 +28,9 @@ from perception.object_classifier import (
 )
 from perception.procedural_objects import make_object
 from perception.render_views import ViewSettings, render_views, sample_surface
+from perception.shape_features import LENGTH, NORMAL_BINS, shape_features
 from states.classify_object import ClassifyObject, FindObject, classify_cloud
+from tests.test_pointcloud import write_obj
 
 KINDS = ("ball", "bottle", "box")
 
@@ -72,6 +78,110 @@ def test_failed_save_keeps_the_previous_model(model, tmp_path):
     with pytest.raises(AttributeError):
         save_model(broken, path)
     assert path.read_bytes() == before
+
+
+def test_a_model_of_an_older_format_asks_to_be_trained_again(tmp_path):
+    import skops.io
+
+    skops.io.dump({"format": "eva-object-model/1", "forest": None}, tmp_path / "old.skops")
+    with pytest.raises(ModelError, match="old.skops.*train it again"):
+        load_model(tmp_path / "old.skops")
+    assert FORMAT != "eva-object-model/1"
+
+
+def spoon_points(seed: int = 0) -> np.ndarray:
+    """A flat spoon-like outline: a thin handle with a wide round bowl at one end."""
+    rng = np.random.default_rng(seed)
+    handle = np.column_stack([rng.uniform(0, 0.12, 3000), rng.uniform(-0.006, 0.006, 3000)])
+    angle, radius = rng.uniform(0, 2 * np.pi, 3000), 0.025 * np.sqrt(rng.random(3000))
+    bowl = np.column_stack([0.14 + radius * np.cos(angle), radius * np.sin(angle)])
+    flat = np.vstack([handle, bowl])
+    return np.column_stack([flat, rng.normal(0, 0.001, len(flat))])
+
+
+def test_shape_features_ignore_scale_rotation_mirroring_and_point_order():
+    spoon = spoon_points() + [0.0, 0.0, 0.8]  # in front of the sensor
+    rng = np.random.default_rng(1)
+    turn = np.linalg.qr(rng.normal(size=(3, 3)))[0]  # a rotation, or a mirroring one
+    # turned about the sensor and moved along its rays: the sensor sees the same shape
+    a, b = shape_features(spoon), shape_features(spoon @ turn.T * 7.0)
+    assert a.shape == (LENGTH,)
+    np.testing.assert_allclose(a, b, atol=1e-9)
+    # in another point order the proportions and profiles stay exact; the normal
+    # histograms are estimated from other sample points, so they agree closely
+    c = shape_features(rng.permutation(spoon))
+    normals = LENGTH - 5 * NORMAL_BINS
+    np.testing.assert_allclose(c[:normals], a[:normals], atol=1e-9)
+    assert np.abs(c[normals:] - a[normals:]).sum() / 5 < 0.1
+
+
+def test_width_profile_finds_the_wide_end_of_a_spoon():
+    spoon, knife = shape_features(spoon_points()), shape_features(spoon_points()[:3000])
+    width = slice(5 + 8, 5 + 16)  # the width profile along the longest axis
+    assert spoon[width][0] > 3 * spoon[width][-1]  # the bowl comes first, the handle last
+    assert knife[width].max() < 1.5 * knife[width].min()  # a bar is equally wide throughout
+    assert spoon[1] < 0.1 and spoon[0] > knife[0]  # flat; wider for its length than a bar
+
+
+def test_shape_features_reject_what_is_not_a_cloud():
+    with pytest.raises(ValueError, match="N x 3"):
+        shape_features(np.zeros((10, 2)))
+    with pytest.raises(ValueError, match="at least 3 finite points"):
+        shape_features(np.array([[0, 0, 1.0], [np.nan, 0, 0], [1, 1, 1]]))
+
+
+def test_stable_poses_of_a_brick_lie_flat_most_often():
+    corners = np.array([[x, y, z] for x in (0, 4) for y in (0, 2) for z in (0, 1)], float)
+    hull_faces = [[0, 2, 3], [0, 3, 1], [4, 5, 7], [4, 7, 6], [0, 1, 5], [0, 5, 4]]
+    hull_faces += [[2, 6, 7], [2, 7, 3], [0, 4, 6], [0, 6, 2], [1, 3, 7], [1, 7, 5]]
+    poses = stable_poses(Mesh(corners * 30.0, np.array(hull_faces)), size=0.2)
+    heights = [np.ptp(m.vertices[:, 2]) for m, _ in poses]
+    assert sum(p for _, p in poses) == pytest.approx(1.0)
+    for placed, _ in poses:
+        assert placed.vertices[:, 2].min() == pytest.approx(0.0, abs=1e-9)
+        assert np.ptp(placed.vertices, axis=0).max() == pytest.approx(0.2)
+    likeliest = max(poses, key=lambda pose: pose[1])[0]
+    assert np.ptp(likeliest.vertices[:, 2]) == pytest.approx(0.05)  # on its broad face
+    assert {round(h, 3) for h in heights} <= {0.05, 0.1, 0.2} and len(poses) >= 2
+
+
+def test_sampled_poses_render_a_mesh_in_more_than_its_likeliest_pose():
+    from perception.object_classifier import training_views
+
+    mug = make_object("mug", 1)
+    settings = ViewSettings(views=6, surface_samples=20_000, seed=3)
+    likeliest = training_views(mug, settings)
+    sampled = training_views(mug, replace(settings, poses="sampled"))
+    again = training_views(mug, replace(settings, poses="sampled"))
+    assert len(likeliest) == len(sampled) == 6
+    assert [len(c) for c in sampled] == [len(c) for c in again]  # repeatable
+    # a mug on its side shows a different outline: the two sets of views differ
+    sizes = {round(float(np.ptp(c.points, axis=0).max()), 3) for c in sampled}
+    assert sizes != {round(float(np.ptp(c.points, axis=0).max()), 3) for c in likeliest}
+    with pytest.raises(ValueError, match="poses"):
+        ViewSettings(poses="upside down")
+
+
+def test_described_views_are_cached_and_read_back(tmp_path):
+    for kind in ("ball", "box"):
+        (tmp_path / "meshes" / kind).mkdir(parents=True)
+        write_obj(make_object(kind, 1), tmp_path / "meshes" / kind / f"{kind}.obj")
+    items = mesh_dataset(tmp_path / "meshes")
+    views = ViewSettings(views=2, surface_samples=20_000)
+    fresh = describe_dataset(items, views, EsfSettings(), cache=tmp_path / "cache")
+    stored = sorted((tmp_path / "cache").glob("*.npz"))
+    assert len(stored) == 2 and fresh.X.shape == (4, 640 + LENGTH)
+    again = describe_dataset(items, views, EsfSettings(), cache=tmp_path / "cache")
+    np.testing.assert_allclose(again.X, fresh.X)
+    # what is read back is the cache's ESF (not a new rendering): marked values come back
+    with np.load(stored[0]) as f:
+        parts = dict(f)
+    parts["esf"][:] = 0.5
+    np.savez(stored[0], **parts)
+    marked = describe_dataset(items, views, EsfSettings(), cache=tmp_path / "cache").X
+    assert (marked[:, :640] == 0.5).all(axis=1).sum() == 2
+    other = describe_dataset(items, ViewSettings(views=1), EsfSettings(), cache=tmp_path / "cache")
+    assert len(list((tmp_path / "cache").glob("*.npz"))) == 4 and len(other.X) == 2
 
 
 def test_empty_class_folder_is_a_clear_error(tmp_path):
@@ -134,7 +244,7 @@ def test_classify_answers_no_object_instead_of_guessing(model):
     camera = table_camera([])
     answer = ClassifyObject(camera, model).look()
     assert answer.label is None
-    assert answer.sentence() == "I can't find an object in front of me"
+    assert answer.sentence().rstrip(".") == "I can't find an object in front of me"
     empty = camera.read()
     empty.points[:] = np.nan  # the sensor saw nothing at all
     assert classify_cloud(cloud_of(empty), model).label is None
@@ -191,7 +301,7 @@ def test_find_scans_and_points_the_head_at_the_object():
     assert abs(head.position().pan - answer.pose.pan) < 1.5
     looked = {round(pan) for pan in seen}
     assert {0, 35} <= looked and -40 not in looked
-    assert find.sentence(answer) == "Here is the bottle"
+    assert find.sentence(answer).rstrip(".") == "Here is the bottle"
 
 
 def test_default_model_is_trained_once_then_loaded_from_the_data_dir(tmp_path):

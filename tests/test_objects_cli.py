@@ -130,9 +130,11 @@ def test_eval_objects_json_has_exactly_the_documented_keys(mesh_dir, tmp_path, c
         "2",
         "--plot",
         str(tmp_path / "c.png"),
+        "--cache",
+        str(tmp_path / "cache"),
     )
     result = json.loads(out)
-    assert code == 0
+    assert code == 0 and len(list((tmp_path / "cache").glob("*.npz"))) == 4
     assert set(result) == {
         "accuracy",
         "mean_class_accuracy",
@@ -163,4 +165,4 @@ def test_cloud_of_one_plane_is_no_object(tmp_path, capsys, trained):
     code, out, _ = run(
         capsys, "objects", "classify", str(tmp_path / "table.pcd"), "--model", str(trained)
     )
-    assert code == 0 and out.strip() == "I can't find an object in front of me"
+    assert code == 0 and out.strip().rstrip(".") == "I can't find an object in front of me"

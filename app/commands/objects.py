@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import tempfile
 import time
-from dataclasses import asdict
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +19,7 @@ from hardware.depth_protocol import DepthFrame
 from perception.esf import EsfSettings, esf
 from perception.object_classifier import (
     Descriptors,
+    MeshItem,
     ObjectClassifier,
     ObjectModel,
     describe_dataset,
@@ -30,6 +32,9 @@ from perception.render_views import ViewSettings
 from perception.segmentation import object_in_front, object_iou, segment
 from states.classify_object import classify_cloud
 
+# rendering and ESF are the slow part of an evaluation: they are kept here between runs
+CACHE = Path(tempfile.gettempdir()) / "eva_object_views"
+
 
 def register(cli: Commands) -> None:
     objects = cli.top.add_parser("objects", help="point clouds and the object classifier")
@@ -39,6 +44,7 @@ def register(cli: Commands) -> None:
     add_common(train)
     train.add_argument("mesh_dir", metavar="MESH_DIR")
     train.add_argument("--views", type=int, default=40, help="rendered views per mesh")
+    _add_poses(train)
     train.add_argument("--out", metavar="MODEL", help="model file (default: data dir)")
     train.set_defaults(handler=_train)
 
@@ -76,11 +82,27 @@ def register(cli: Commands) -> None:
     ev_obj.add_argument("--train-meshes", metavar="A")
     ev_obj.add_argument("--test-meshes", metavar="B")
     ev_obj.add_argument("--views", type=int, default=40, help="rendered views per mesh")
+    _add_poses(ev_obj)
     ev_obj.add_argument("--workers", type=int, default=1, help="processes rendering views")
-    ev_obj.add_argument("--cache", metavar="DIR", help="keep descriptors here between runs")
+    ev_obj.add_argument(
+        "--cache",
+        metavar="DIR",
+        default=str(CACHE),
+        help=f"keep rendered views and their ESF here between runs (default {CACHE}; '' for none)",
+    )
     ev_obj.add_argument("--json", metavar="OUT")
     ev_obj.add_argument("--plot", metavar="OUT.png", help="confusion matrix")
     ev_obj.set_defaults(handler=_eval_objects)
+
+
+def _add_poses(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--poses",
+        choices=("likeliest", "sampled"),
+        default=ViewSettings.poses,
+        help="each mesh rests in its likeliest pose (default: generalises better on the"
+        " shared meshes), or each view's pose is drawn by its probability",
+    )
 
 
 def model_path(args: argparse.Namespace) -> Path:
@@ -100,11 +122,13 @@ def _progress(what: str):
     return lambda name: print(f"{what}: {name}", file=sys.stderr, flush=True)
 
 
+def _mesh_progress(item: MeshItem) -> None:
+    _progress("views")(f"{item.label}/{item.path.name}")
+
+
 def _train(args: argparse.Namespace) -> int:
     model = train_model(
-        args.mesh_dir,
-        ViewSettings(views=args.views),
-        progress=lambda i: _progress("views")(f"{i.label}/{i.path.name}"),
+        args.mesh_dir, ViewSettings(views=args.views, poses=args.poses), progress=_mesh_progress
     )
     out = Path(args.out) if args.out else model_path(args)
     save_model(model, out)
@@ -158,6 +182,7 @@ def _segment(args: argparse.Namespace) -> int:
 
 def _esf(args: argparse.Namespace) -> int:
     cloud = read_cloud(args.cloud).finite()
+    warm_up_esf()
     start = time.perf_counter()
     values = esf(cloud.points, EsfSettings(seed=args.seed))
     ms = (time.perf_counter() - start) * 1000
@@ -188,15 +213,15 @@ def _eval_segmentation(args: argparse.Namespace) -> int:
 def _eval_objects(args: argparse.Namespace) -> int:
     if args.meshes and (args.train_meshes or args.test_meshes):
         raise ValueError("give either --meshes or --train-meshes with --test-meshes, not both")
-    views = ViewSettings(views=args.views)
+    views = ViewSettings(views=args.views, poses=args.poses)
     settings = EsfSettings()
     describe = lambda folder, seed=0: describe_dataset(  # noqa: E731
         mesh_dataset(folder),
-        ViewSettings(**{**asdict(views), "seed": seed}),
+        replace(views, seed=seed),
         settings,
-        cache=args.cache,
+        cache=args.cache or None,
         workers=args.workers,
-        progress=_progress("views"),
+        progress=_mesh_progress,
     )
     runs = []
     if args.meshes:
@@ -272,6 +297,11 @@ def score(train: Descriptors, train_rows, test: Descriptors, test_rows, seed: in
     )
 
 
+def warm_up_esf() -> None:
+    """Load (or, on a new machine, compile) the ESF's code, so timings measure only ESF."""
+    esf(np.random.default_rng(0).random((100, 3)), EsfSettings(samples=10))
+
+
 def esf_ms(data: Descriptors, clouds: int = 10) -> float:
     """Mean ESF time on freshly rendered views of the data set's first mesh."""
     from perception.meshes import load_mesh, resting_pose
@@ -279,6 +309,7 @@ def esf_ms(data: Descriptors, clouds: int = 10) -> float:
 
     mesh = resting_pose(load_mesh(data.items[0].path))
     views = [c for c in render_views(mesh, ViewSettings(views=clouds)) if len(c) >= 50]
+    warm_up_esf()
     start = time.perf_counter()
     for cloud in views:
         esf(cloud.points)
