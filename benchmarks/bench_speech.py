@@ -1,13 +1,17 @@
 """Speech benchmark: intent accuracy, false commands, real-time factor and latency (issue 6).
 
-Runs a recogniser over the shared synthetic and real manifests and prints each figure with
-its target and the issue's baseline. Usage:
+Runs a recogniser over the shared synthetic and real manifests and over the tuning set
+(`speech_devset.py`, built on first use) and prints each figure with its target and the
+issue's baseline. `--tune` prints, for the tuning set only, how accuracy and false commands
+trade against pocketsphinx's confidence threshold: that table, never the shared sets, is
+where `LLR_CENTER` came from. Usage:
 
-    python benchmarks/bench_speech.py [--engine pocketsphinx] [--step N] [--set synthetic|real]
+    python benchmarks/bench_speech.py [--engine pocketsphinx] [--step N]
+        [--set dev|synthetic|real] [--adaptation espeak|none] [--tune]
 
 `--step N` scores every N-th file only (quicker, less exact). rtf is decoder CPU time per
 second of audio (one core); latency is wall time from the last audio chunk to the result,
-so on a busy machine it includes waiting for a core.
+so on a busy machine it includes waiting for a core. set_language's time is printed too.
 """
 
 from __future__ import annotations
@@ -16,14 +20,22 @@ import argparse
 import csv
 import sys
 import tempfile
+import time
 from pathlib import Path
 
+import numpy as np
+
+from speech.audio import chunks, read_wav
 from speech.commands import english
 from speech.engines import make_recognizer
-from speech.evaluate import evaluate
+from speech.evaluate import evaluate, read_manifest, same_intent
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from speech_devset import DEFAULT_OUT, build  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "speech"
 TARGETS = {
+    "dev": {"intent_accuracy": 0.95, "false_share": 0.02},
     "synthetic": {"intent_accuracy": 0.95, "false_share": 0.02},
     "real": {"intent_accuracy": 0.90, "false_share": 0.02},
 }
@@ -46,16 +58,63 @@ def subset(manifest: Path, step: int, folder: Path) -> Path:
     return out
 
 
+def manifest_of(name: str) -> Path:
+    if name == "dev":
+        manifest = DEFAULT_OUT / "manifest.csv"
+        return manifest if manifest.is_file() else build(DEFAULT_OUT)
+    return DATA / name / "manifest.csv"
+
+
+def tune(recognizer, manifest: Path, step: int) -> None:
+    """Accuracy and false commands per LLR threshold on the tuning set (pocketsphinx only)."""
+    language = english()
+    records = []
+    for file, transcript in read_manifest(manifest)[::step]:
+        recognizer.decode(chunks(read_wav(file)))
+        llr, text = recognizer.evidence()
+        expected = language.parse(transcript)
+        got = language.parse(text) if text else None
+        records.append((expected is not None, same_intent(got, expected), got is not None, llr))
+    commands = sum(r[0] for r in records)
+    others = len(records) - commands
+    print(f"tuning on {manifest} ({len(records)} utterances):")
+    print("  llr >=  intent_accuracy  false_share")
+    for threshold in (-10, -5, 0, 4, 6, 8, 9, 10, 11, 12, 15):
+        passed = [r for r in records if r[3] is not None and r[3] >= threshold]
+        right = sum(1 for r in passed if r[0] and r[1])
+        false = sum(1 for r in passed if not r[0] and r[2])
+        print(f"  {threshold:6}  {right / commands:15.3f}  {false / max(1, others):11.3f}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--engine", default="pocketsphinx")
     parser.add_argument("--step", type=int, default=1)
-    parser.add_argument("--set", choices=("synthetic", "real"), action="append")
+    parser.add_argument("--set", choices=("dev", "synthetic", "real"), action="append")
+    parser.add_argument("--adaptation", default="espeak", help='"none" for the model as shipped')
+    parser.add_argument("--tune", action="store_true")
     args = parser.parse_args(argv)
     language = english()
-    recognizer = make_recognizer(args.engine, language)
-    for name in args.set or ("synthetic", "real"):
-        manifest = DATA / name / "manifest.csv"
+    if args.engine == "pocketsphinx":
+        from speech.engines.pocketsphinx_engine import PocketsphinxRecognizer
+
+        adaptation = None if args.adaptation == "none" else args.adaptation
+        recognizer = PocketsphinxRecognizer(language, adaptation=adaptation)
+        recognizer.open()
+        took = []
+        for names in (["Anna"], ["Anna", "Robert"], []):
+            started = time.perf_counter()
+            recognizer.set_language(english(names))
+            took.append(time.perf_counter() - started)
+        recognizer.set_language(language)
+        print(f"set_language: {1000 * np.median(took):.0f} ms (median of 3)")
+        if args.tune:
+            tune(recognizer, manifest_of("dev"), args.step)
+            return 0
+    else:
+        recognizer = make_recognizer(args.engine, language)
+    for name in args.set or ("dev", "synthetic", "real"):
+        manifest = manifest_of(name)
         if not manifest.is_file():
             print(f"{name}: skipped, {manifest} is missing")
             continue

@@ -76,14 +76,17 @@ def evaluate(
     manifest: str | Path,
     recognizer: Recognizer,
     language: CommandLanguage,
-    threshold: float = 0.0,
+    threshold: float | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> SpeechScores:
     """Decode every file of `manifest` as one utterance and score the intents.
 
     rtf is decoder CPU time over audio time (one core, whatever else runs on the machine);
     latency is wall time from the last audio chunk fed to the utterance being ready.
+    `threshold` None takes the recogniser's own `threshold` (its tuned confidence), else 0.
     """
+    if threshold is None:
+        threshold = getattr(recognizer, "threshold", 0.0)
     rows = read_manifest(manifest)
     commands = right = non_commands = false = 0
     cpu = audio_s = 0.0
@@ -102,7 +105,10 @@ def evaluate(
             commands += 1
             right += same_intent(got, expected)
             if not same_intent(got, expected):
-                errors.append(f"{file.name}: {transcript!r} heard as {utterance.text!r}")
+                errors.append(
+                    f"{file.name}: {transcript!r} heard as {utterance.text!r}"
+                    f" (confidence {utterance.confidence:.2f}, threshold {threshold:g})"
+                )
         else:
             non_commands += 1
             if got is not None:

@@ -10,7 +10,14 @@ import pytest
 from speech import Intent, Utterance, english
 from speech.audio import chunks, read_wav, to_int16
 from speech.engines import EngineError, listen, make_recognizer, understand
-from speech.engines.pocketsphinx_engine import PocketsphinxRecognizer
+from speech.engines.pocketsphinx_engine import (
+    ADAPTATIONS,
+    CONFIDENCE_THRESHOLD,
+    LLR_CENTER,
+    PocketsphinxRecognizer,
+    confidence,
+)
+from speech.evaluate import evaluate
 from speech.german import german
 
 pytest.importorskip("pocketsphinx")
@@ -50,11 +57,25 @@ def test_unknown_engine_and_auto_without_vosk_model(monkeypatch, caplog):
     assert engine.name == "pocketsphinx" and "speech engine: pocketsphinx" in caplog.text
 
 
-def test_grammar_has_commands_and_a_garbage_loop(sphinx):
+def test_grammar_searches_only_the_commands(sphinx):
     grammar = sphinx.jsgf(sphinx.language.for_recognition(["Anna"]))
-    assert "public <utterance> = /1/ <command> | /1e-20/ <garbage>;" in grammar
-    assert "garbage_apple" in grammar and "garbage_find" in grammar
-    assert grammar.count("public ") == 1
+    assert grammar.count("public ") == 1 and "public <command> =" in grammar
+    assert "<slot_object> =" in grammar and "garbage" not in grammar
+
+
+def test_confidence_is_a_rising_curve_in_0_1_centred_on_the_tuned_llr():
+    values = [confidence(llr) for llr in (-1e9, -50.0, LLR_CENTER, 50.0, 1e9)]
+    assert values == sorted(values) and 0.0 <= values[0] and values[-1] <= 1.0
+    assert values[2] == pytest.approx(CONFIDENCE_THRESHOLD)
+    assert confidence(LLR_CENTER - 1) < CONFIDENCE_THRESHOLD < confidence(LLR_CENTER + 1)
+
+
+def test_unknown_or_missing_adaptation_is_a_clear_error(monkeypatch, tmp_path):
+    with pytest.raises(EngineError, match="unknown adaptation 'klingon'"):
+        PocketsphinxRecognizer(english(), adaptation="klingon").open()
+    monkeypatch.setitem(ADAPTATIONS, "espeak", str(tmp_path / "gone"))
+    with pytest.raises(EngineError, match="espeak adaptation .* is missing"):
+        PocketsphinxRecognizer(english()).open()
 
 
 def test_pocketsphinx_speaks_english_only():
@@ -81,3 +102,30 @@ def test_decodes_a_synthesized_command_in_a_stream(sphinx, tmp_path):
     assert utterance.start is not None and utterance.end > utterance.start
     # Whatever it heard is a phrase of the grammar, or nothing (rejected by the garbage loop).
     assert utterance.text == "" or sphinx.language.parse(utterance.text) is not None
+
+
+@needs_espeak
+def test_a_spoken_command_is_heard_sure_and_a_sentence_is_rejected(sphinx, tmp_path):
+    heard = sphinx.decode(chunks(say(tmp_path, "what is this")))
+    assert heard.text == "what is this" and heard.confidence >= sphinx.threshold
+    assert heard.alternatives[0] == (heard.text, heard.confidence)
+    other = sphinx.decode(chunks(say(tmp_path, "the weather is nice today")))
+    assert other.text == "" and other.confidence < sphinx.reject_below
+
+
+@needs_espeak
+def test_evaluate_applies_the_recognisers_own_threshold(sphinx, tmp_path):
+    import wave
+
+    rows = ["file,transcript"]
+    for i, text in enumerate(("what is this", "open the window")):
+        with wave.open(str(tmp_path / f"{i}.wav"), "wb") as file:
+            file.setnchannels(1)
+            file.setsampwidth(2)
+            file.setframerate(16000)
+            file.writeframes(say(tmp_path, text).tobytes())
+        rows.append(f"{i}.wav,{text}")
+    (tmp_path / "manifest.csv").write_text("\n".join(rows) + "\n")
+    scores = evaluate(tmp_path / "manifest.csv", sphinx, english(["Anna"]))
+    assert (scores.commands, scores.intent_accuracy, scores.false_commands) == (1, 1.0, 0)
+    assert 0 < scores.rtf < 1

@@ -1,18 +1,33 @@
-"""PocketSphinx with the command grammar and a word-loop competitor that rejects non-commands.
+"""PocketSphinx with the command grammar, scored against a free phone loop for its confidence.
 
 A grammar of only the commands always finds some command in any sound (the baseline turned
-85 % of non-commands into one). So the JSGF grammar offers a second path beside the
-commands: any sequence of words from the grammar's vocabulary and `GARBAGE_WORDS`, each
-spelt "garbage_<word>". A lone "apple" or "find" fits that loop and no command, and comes
-out as garbage words, which `decode` reports as "" (nothing heard). The loop's weight
-decides how much better it must fit; the defaults are a first guess, measured by
-benchmarks/bench_speech.py (see its figures: rejection is not yet good enough).
+85 % of non-commands into one). So every utterance is decoded twice, side by side as the
+audio arrives: once by the JSGF grammar of the commands, once by pocketsphinx's allphone
+search (any phone sequence, weighted by the wheel's phone language model). Speech that is
+a command fits the grammar nearly as well as the free phones; anything else fits it much
+worse. The log-likelihood ratio per frame of speech,
+
+    llr = (log P(audio | best command) - log P(audio | best phones)) / speech frames,
+
+is the evidence, and `confidence = sigmoid((llr - LLR_CENTER) / LLR_SCALE)` maps it to
+[0, 1]; `CONFIDENCE_THRESHOLD` (0.5) is llr == LLR_CENTER. `bench_speech.py --tune` prints
+how accuracy and false commands trade along llr on the tuning set (its own espeak-ng set,
+never the shared ones). Below `REJECT_BELOW` the utterance is reported as "" (nothing of
+the grammar was said); between the two the app asks again.
+
+Known limit: one-word commands ("stop", "hello") fit the grammar less well relative to the
+free phones than longer ones, so they are the ones most often left unsure.
+
+The wheel's acoustic model knows human voices only; `adaptation="espeak"` swaps in Gaussian
+means MAP-adapted to espeak-ng speech (benchmarks/speech_adapt.py, on voices of its own), so
+Eva understands the synthetic voice her demo speaks with.
 """
 
 from __future__ import annotations
 
 import functools
 import logging
+import math
 import os
 from collections.abc import Iterable
 
@@ -25,20 +40,18 @@ from speech.utterance import Utterance
 
 log = logging.getLogger(__name__)
 
-# Words the garbage loop may use besides the grammar's own: frequent English words, digits and
-# the words of the thesis's vocabulary test (table 7.2). Speech made of them, or near them,
-# is then heard as what it is rather than as the nearest command.
-GARBAGE_WORDS = tuple(
-    """a about after all am an and any at back bad be bed big bird but by can cat come could
-    day did do dog down eight eleven five for four from front get give go going got had
-    happy has have he her here him his home house i if in into is it just know left let like
-    little lot make man many marvin may me more much my nine no not now of off oh ok on one
-    or other our out over people right said say see seven she sheila should six so some
-    take ten than that the their them then there these they thing think this three time to
-    too tree turn two under up us very want was way we what when where which who why will
-    with work would wow yeah yes you your zero""".split()
-)
-_GARBAGE = "garbage_"
+# Acoustic adaptations by name: the model's means file as benchmarks/speech_adapt.py made it.
+ADAPTATIONS = {"espeak": os.path.join(os.path.dirname(__file__), "espeak_means")}
+
+# The confidence curve, in pocketsphinx's log units (base 1.0001, scaled as its scores are)
+# per 10 ms frame of speech. The centre is the lowest llr at which the tuning set
+# (benchmarks/speech_devset.py) had <= 2 % false commands: 1.6 %, keeping 67 % of commands.
+LLR_CENTER = 9.0
+LLR_SCALE = 5.0
+CONFIDENCE_THRESHOLD = 0.5  # at or above: act on the command
+REJECT_BELOW = 0.1  # below: no command was said ("" rather than "please say that again")
+
+_FILLERS = {"<sil>", "<s>", "</s>", "(NULL)", "[NOISE]", "SIL", "+NSN+", "+SPN+"}
 
 
 def model_dir() -> str:
@@ -61,16 +74,20 @@ def _cmudict(path: str) -> dict[str, tuple[str, ...]]:
     return {word: tuple(p) for word, p in pronunciations.items()}
 
 
-class PocketsphinxRecognizer:
-    """The en-us PocketSphinx model restricted to `language` plus a rejecting phone loop.
+def confidence(llr: float, center: float = LLR_CENTER, scale: float = LLR_SCALE) -> float:
+    """The log-likelihood ratio per speech frame mapped to [0, 1] (a logistic curve)."""
+    return 1.0 / (1.0 + math.exp(-max(-50.0, min(50.0, (llr - center) / scale))))
 
-    `garbage_weight` is the JSGF weight of the garbage-loop path against 1 for the
-    commands (0 leaves the loop out: the grammar alone always finds some command).
-    `word_penalty` is pocketsphinx's wip, paid per word; a small one favours the short
-    command path, but also makes the search lose the grammar's end on some files
-    (pocketsphinx logs "Final result does not match the grammar"). `beam` is narrower than
-    pocketsphinx's 1e-48 because the loop multiplies the search. `dither` adds a little
-    noise, which helps on the exact-zero silence of synthesized speech.
+
+class PocketsphinxRecognizer:
+    """The en-us PocketSphinx model restricted to `language`, confidence from a phone loop.
+
+    `adaptation` names adapted means of `ADAPTATIONS` (None: the model as shipped).
+    `threshold` is the confidence the app should demand (`CONFIDENCE_THRESHOLD`; the
+    evaluation uses it); below `reject_below` the text is "". `dither` adds a little
+    noise, which the exact-zero silence of synthesized speech needs. pocketsphinx's
+    bestpath (a lattice search after the grammar search) is off: on short commands it
+    costs two thirds of the time and was no better on the tuning set.
     """
 
     name = "pocketsphinx"
@@ -78,24 +95,46 @@ class PocketsphinxRecognizer:
     def __init__(
         self,
         language: CommandLanguage | None = None,
-        garbage_weight: float = 1e-20,
-        word_penalty: float = 1e-3,
+        adaptation: str | None = "espeak",
+        threshold: float = CONFIDENCE_THRESHOLD,
+        reject_below: float = REJECT_BELOW,
+        llr_center: float = LLR_CENTER,
+        llr_scale: float = LLR_SCALE,
         dither: bool = True,
         new_names: Iterable[str] = COMMON_NAMES,
-        extra_garbage: Iterable[str] = GARBAGE_WORDS,
-        beam: float = 1e-35,
     ) -> None:
         self.language = language
-        self.garbage_weight = garbage_weight
-        self.word_penalty = word_penalty
+        self.adaptation = adaptation
+        self.threshold = threshold
+        self.reject_below = reject_below
+        self.llr_center = llr_center
+        self.llr_scale = llr_scale
         self.dither = dither
         self.new_names = tuple(new_names)
-        self.extra_garbage = tuple(extra_garbage)
-        self.beam = beam
         self._decoder = None
+        self._phones = None
         self._searches = 0
         self._dict: dict[str, tuple[str, ...]] = {}
-        self._garbage: list[str] = []
+
+    def _config(self) -> dict:
+        folder = model_dir()
+        config = dict(
+            hmm=os.path.join(folder, "en-us"), lm=None, dither=self.dither, bestpath=False
+        )
+        if self.adaptation is not None:
+            if self.adaptation not in ADAPTATIONS:
+                raise EngineError(
+                    f"pocketsphinx: unknown adaptation {self.adaptation!r}; "
+                    f"choose one of {', '.join(ADAPTATIONS)} or None"
+                )
+            path = ADAPTATIONS[self.adaptation]
+            if not os.path.isfile(path):
+                raise EngineError(
+                    f"pocketsphinx: the {self.adaptation} adaptation {path!r} is missing; "
+                    "make it with benchmarks/speech_adapt.py"
+                )
+            config["mean"] = path
+        return config
 
     def open(self) -> None:
         if self._decoder is not None:
@@ -107,21 +146,16 @@ class PocketsphinxRecognizer:
         except ImportError:
             raise EngineError("pocketsphinx is not installed (pip install pocketsphinx)") from None
         folder = model_dir()
+        config = self._config()
         self._dict = _cmudict(os.path.join(folder, "cmudict-en-us.dict"))
         # No dictionary file: loading all 130k words into the decoder is slow, so set_language
-        # adds only the words its grammar and garbage loop use.
-        self._decoder = Decoder(
-            hmm=os.path.join(folder, "en-us"),
-            dict=None,
-            lm=None,
-            dither=self.dither,
-            wip=self.word_penalty,
-            beam=self.beam,
-            wbeam=self.beam * 1e10,
-            pbeam=self.beam,
-            loglevel="ERROR",
+        # adds only the words its grammar uses.
+        self._decoder = Decoder(dict=None, loglevel="ERROR", **config)
+        phones = Decoder(
+            allphone=os.path.join(folder, "en-us-phone.lm.bin"), loglevel="ERROR", **config
         )
         language, self.language = self.language, None
+        self._phones = phones
         self.set_language(language)
 
     def set_language(self, language: CommandLanguage) -> None:
@@ -138,17 +172,12 @@ class PocketsphinxRecognizer:
                 f"pocketsphinx: the en-us dictionary has no words {', '.join(missing)}; "
                 "this engine speaks English only"
             )
-        garbage = sorted((words | set(self.extra_garbage)) & self._dict.keys())
-        entries = [(w, w) for w in sorted(words)] + [(_GARBAGE + w, w) for w in garbage]
-        new = [
-            (spelling, w) for spelling, w in entries if self._decoder.lookup_word(spelling) is None
-        ]
-        for i, (spelling, word) in enumerate(new):
+        new = [w for w in sorted(words) if self._decoder.lookup_word(w) is None]
+        for i, word in enumerate(new):
             for variant, phones in enumerate(self._dict[word]):
-                label = spelling if variant == 0 else f"{spelling}({variant + 1})"
+                label = word if variant == 0 else f"{word}({variant + 1})"
                 # Rebuilding the search once, after the last word, keeps this fast.
                 self._decoder.add_word(label, phones, i == len(new) - 1 and variant == 0)
-        self._garbage = garbage
         self._searches += 1
         name = f"eva{self._searches}"
         self._decoder.add_jsgf_string(name, self.jsgf(grammar_language).encode("utf-8"))
@@ -171,35 +200,47 @@ class PocketsphinxRecognizer:
                 language = language.with_slot_values(slot_name, keep)
         return language
 
-    def jsgf(self, language: CommandLanguage) -> str:
-        """The grammar searched: the language's commands, or else a loop of any phones."""
-        # The command rules stay, but only <utterance> may be public: it is the one searched.
+    @staticmethod
+    def jsgf(language: CommandLanguage) -> str:
+        """The grammar searched: the language's commands, public <command> only."""
         rules = language.to_jsgf().replace("public <", "<")
-        if self.garbage_weight <= 0:
-            return rules.replace("<command> =", "public <command> =", 1)
-        loop = " | ".join(_GARBAGE + w for w in self._garbage)
-        return (
-            rules
-            + f"public <utterance> = /1/ <command> | /{self.garbage_weight:g}/ <garbage>;\n"
-            + "<garbage> = <garbage_word>+;\n"
-            + f"<garbage_word> = {loop};\n"
-        )
+        return rules.replace("<command> =", "public <command> =", 1)
 
     def decode(self, chunks: Iterable[np.ndarray]) -> Utterance:
         if self._decoder is None:
             self.open()
-        decoder = self._decoder
-        decoder.start_utt()
+        searches = (self._decoder, self._phones)
+        for decoder in searches:
+            decoder.start_utt()
         for chunk in chunks:
-            decoder.process_raw(np.asarray(chunk, np.int16).tobytes(), False, False)
-        decoder.end_utt()
-        hypothesis = decoder.hyp()
-        text = hypothesis.hypstr if hypothesis is not None else ""
-        if not text or _GARBAGE in text:
-            # The garbage loop won: what was said is no command.
+            raw = np.asarray(chunk, np.int16).tobytes()
+            for decoder in searches:
+                decoder.process_raw(raw, False, False)
+        for decoder in searches:
+            decoder.end_utt()
+        llr, text = self.evidence()
+        if llr is None:
             return Utterance("", confidence=0.0)
-        words = " ".join(normalise(text))
-        return Utterance(words, confidence=1.0, alternatives=((words, 1.0),))
+        sure = confidence(llr, self.llr_center, self.llr_scale)
+        if sure < self.reject_below:
+            return Utterance("", confidence=sure)
+        return Utterance(text, confidence=sure, alternatives=((text, sure),))
+
+    def evidence(self) -> tuple[float | None, str]:
+        """(llr per speech frame, command words) of the last utterance; None: no command."""
+        best = self._decoder.hyp()
+        phones = self._phones.hyp()
+        if best is None or not best.hypstr or phones is None:
+            return None, ""
+        segments = list(self._decoder.seg())
+        speech = sum(s.end_frame - s.start_frame + 1 for s in segments if s.word not in _FILLERS)
+        if speech <= 0:
+            return None, ""
+        # hyp().best_score comes as logmath.exp(score); logmath.log gives the score back.
+        logmath = self._decoder.get_logmath()
+        llr = (logmath.log(best.best_score) - logmath.log(phones.best_score)) / speech
+        return llr, " ".join(normalise(best.hypstr))
 
     def close(self) -> None:
         self._decoder = None
+        self._phones = None
