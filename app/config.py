@@ -109,7 +109,9 @@ class SpeechConfig:
     wake_word: bool = False  # true: only commands that begin with "Eva" count
     engine: str = "auto"  # "auto" (vosk when a model is there, else pocketsphinx), "vosk", ...
     vosk_model: str = ""  # a vosk model folder; empty: $VOSK_MODEL_PATH
-    confidence_threshold: float = 0.0  # below it Eva asks again instead of acting
+    confidence_threshold: float = 0.5  # below it Eva asks again instead of acting
+    # pocketsphinx's acoustic model as shipped ("none", for people) or adapted to espeak-ng
+    adaptation: str = "none"
     device: str = ""  # microphone by name or index; empty: the default input
 
 
@@ -143,6 +145,7 @@ CHOICES = {
     ("faces", "method"): ("eigen", "fisher", "lbph"),
     ("speech", "engine"): ("auto", "vosk", "pocketsphinx"),
     ("speech", "language"): ("en", "de"),
+    ("speech", "adaptation"): ("none", "espeak"),
     ("speaker", "kind"): ("auto", "espeak", "transcript"),
     ("sim", "scenario"): ("walk", "poster"),
 }

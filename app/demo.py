@@ -49,7 +49,8 @@ def spoken_schedule(config: Config) -> SpokenScript | None:
     s = config.speech
     language = session_language(config)
     try:
-        recognizer = make_recognizer(s.engine, language, s.vosk_model or None)
+        # The script is said by espeak-ng: pocketsphinx listens with its espeak adaptation.
+        recognizer = make_recognizer(s.engine, language, s.vosk_model or None, "espeak")
     except EngineError as err:
         print(f"demo: no recogniser ({err}); the script goes in as text", file=sys.stderr)
         return None

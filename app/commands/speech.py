@@ -44,7 +44,15 @@ def _engine_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--engine", choices=("auto", "vosk", "pocketsphinx"), default="auto")
     parser.add_argument("--language", choices=LANGUAGES, default="en")
     parser.add_argument("--vosk-model", metavar="DIR", help="vosk model folder")
-    parser.add_argument("--threshold", type=float, default=0.0, help="minimum confidence")
+    parser.add_argument(
+        "--threshold", type=float, help="minimum confidence (default: the engine's own)"
+    )
+    parser.add_argument(
+        "--adaptation",
+        choices=("none", "espeak"),
+        default="none",
+        help="pocketsphinx's model as shipped, or adapted to espeak-ng voices",
+    )
 
 
 def _recognizer(args: argparse.Namespace):
@@ -52,10 +60,13 @@ def _recognizer(args: argparse.Namespace):
 
     language = command_language(args.language)
     try:
-        return language, make_recognizer(args.engine, language, args.vosk_model)
+        recognizer = make_recognizer(args.engine, language, args.vosk_model, args.adaptation)
     except EngineError as error:
         print(f"eva: {error}", file=sys.stderr)
         return language, None
+    if args.threshold is None:
+        args.threshold = getattr(recognizer, "threshold", 0.0)
+    return language, recognizer
 
 
 def _listen(args: argparse.Namespace) -> int:

@@ -28,8 +28,13 @@ def make_recognizer(
     kind: str,
     language: CommandLanguage,
     vosk_model: str | os.PathLike[str] | None = None,
+    adaptation: str = "none",
 ) -> Recognizer:
-    """The recogniser for a config word, opened; raises EngineError saying why it cannot run."""
+    """The recogniser for a config word, opened; raises EngineError saying why it cannot run.
+
+    `adaptation` chooses pocketsphinx's acoustic model: "none" as shipped (human voices) or
+    one of its adaptations ("espeak", for synthesized speech).
+    """
     from speech.engines.pocketsphinx_engine import PocketsphinxRecognizer
     from speech.engines.vosk_engine import VoskRecognizer, vosk_model_path
 
@@ -40,7 +45,9 @@ def make_recognizer(
     if kind == "vosk":
         recognizer: Recognizer = VoskRecognizer(vosk_model, language)
     elif kind == "pocketsphinx":
-        recognizer = PocketsphinxRecognizer(language)
+        recognizer = PocketsphinxRecognizer(
+            language, adaptation=None if adaptation == "none" else adaptation
+        )
     else:
         raise ValueError(f"unknown speech engine {kind!r}; choose one of {', '.join(ENGINES)}")
     recognizer.open()
