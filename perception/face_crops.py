@@ -3,10 +3,13 @@
 cob_people_detection normalises crops to 100x100; the eyes (OpenCV's eye cascade
 in the upper half of the face box) fix roll and scale when both are found. The
 quality figures let enrollment reject blurred, tiny or badly posed crops.
+A recogniser brings stored crops to its own input with a `Preprocessing` (light,
+size) and may learn from `shifted` copies of them.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,6 +63,54 @@ def tan_triggs(
     image /= np.power(np.mean(np.minimum(np.abs(image), tau) ** alpha), 1.0 / alpha) + 1e-8
     image = tau * np.tanh(image / tau)
     return cv2.normalize(image, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+
+
+@dataclass(frozen=True)
+class Preprocessing:
+    """What a recogniser does to every crop before comparing: light, then size."""
+
+    illumination: str = "none"  # one of ILLUMINATION
+    size: int | None = None  # side of the square the crop is resized to; None keeps it
+
+    def __post_init__(self):
+        if self.illumination not in ILLUMINATION:
+            raise ValueError(
+                f"illumination {self.illumination!r}: use one of {', '.join(ILLUMINATION)}"
+            )
+        if self.size is not None and self.size < 8:
+            raise ValueError(f"preprocessing size {self.size}: needs 8 pixels or more")
+
+    def apply(self, images: np.ndarray) -> np.ndarray:
+        """The (n, h, w) uint8 batch, each crop light-normalised and resized."""
+        same_size = self.size is None or images.shape[1:] == (self.size, self.size)
+        if self.illumination == "none" and same_size:
+            return images
+        out = [normalise_illumination(i, self.illumination) for i in images]
+        if self.size is not None:
+            side = (self.size, self.size)
+            out = [cv2.resize(i, side, interpolation=cv2.INTER_AREA) for i in out]
+        return np.stack(out) if out else images
+
+
+def shifted(images: np.ndarray, fraction: float) -> list[np.ndarray]:
+    """Eight copies of the (n, h, w) batch moved by `fraction` of its side along and across.
+
+    A detector's box wanders by a few pixels between frames; learning from shifted
+    copies makes the subspace methods tolerate it (see SHIFT in perception/recognizer.py).
+    """
+    n, h, w = images.shape
+    dx, dy = fraction * w, fraction * h
+    copies = []
+    for sx, sy in itertools.product((-dx, 0, dx), (-dy, 0, dy)):
+        if not (sx or sy):
+            continue
+        move = np.float32([[1, 0, sx], [0, 1, sy]])
+        copies.append(
+            np.stack(
+                [cv2.warpAffine(i, move, (w, h), borderMode=cv2.BORDER_REPLICATE) for i in images]
+            )
+        )
+    return copies
 
 
 class FaceCropper:

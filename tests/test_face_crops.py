@@ -1,11 +1,12 @@
-"""Face crops: 100x100, eye alignment levels a rolled face, illumination methods, bad input."""
+"""Face crops: 100x100, eye alignment levels a rolled face, illumination methods, a
+recogniser's preprocessing and shifted copies, bad input."""
 
 import cv2
 import numpy as np
 import pytest
 
 from hardware.sim import SimulatedCamera, walk_scenario
-from perception.face_crops import FaceCropper, normalise_illumination
+from perception.face_crops import FaceCropper, Preprocessing, normalise_illumination, shifted
 from perception.face_detector import FaceDetector
 
 
@@ -68,3 +69,30 @@ def test_unknown_illumination_and_boxes_outside_the_image_are_named():
 
     with pytest.raises(ValueError, match="outside"):
         FaceCropper(align=False).crop(np.zeros((50, 50), np.uint8), Box(60, 60, 90, 90))
+
+
+def test_shifted_copies_move_the_crop_by_the_fraction_in_all_eight_directions():
+    crops = np.zeros((2, 100, 100), np.uint8)
+    crops[:, 50, 40] = 255
+    copies = shifted(crops, 0.05)
+    spots = {tuple(int(v) for v in np.argwhere(c[1] == c[1].max())[0]) for c in copies}
+    expected = {(50 + dy, 40 + dx) for dy in (-5, 0, 5) for dx in (-5, 0, 5)} - {(50, 40)}
+    assert len(copies) == 8 and spots == expected
+    assert all(c.shape == crops.shape and c.dtype == np.uint8 for c in copies)
+
+
+def test_preprocessing_lights_then_resizes_and_names_bad_settings():
+    ramp = np.linspace(0, 60, 100).astype(np.uint8)
+    dark = np.stack([np.add.outer(ramp // 2, ramp // 2).astype(np.uint8)] * 3)
+    assert Preprocessing().apply(dark) is dark  # nothing to do: no copy
+    small = Preprocessing(illumination="clahe", size=16).apply(dark)
+    assert small.shape == (3, 16, 16) and small.dtype == np.uint8
+    assert small.std() > 1.5 * Preprocessing(size=16).apply(dark).std()
+    lit = cv2.resize(
+        normalise_illumination(dark[0], "clahe"), (16, 16), interpolation=cv2.INTER_AREA
+    )
+    assert (small[0] == lit).all()
+    with pytest.raises(ValueError, match="illumination 'dim'"):
+        Preprocessing(illumination="dim")
+    with pytest.raises(ValueError, match="size 4"):
+        Preprocessing(size=4)

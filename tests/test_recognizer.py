@@ -1,4 +1,5 @@
-"""Eigen/Fisher/LBPH recognisers: AT&T accuracy, open set, one person, bad input, LBP features."""
+"""Eigen/Fisher/LBPH recognisers: AT&T accuracy, open set, one person, bad input, LBP features,
+shifted copies, per-method preprocessing, and `eva eval faces`' figures."""
 
 from pathlib import Path
 
@@ -6,8 +7,15 @@ import cv2
 import numpy as np
 import pytest
 
-from perception.face_crops import FaceCropper
-from perception.recognizer import NO_FACE, UNKNOWN, FaceRecognizer, LBPHistograms
+from app.commands.faces_eval import evaluate
+from perception.face_crops import FaceCropper, Preprocessing, shifted
+from perception.recognizer import (
+    NO_FACE,
+    PREPROCESSING,
+    UNKNOWN,
+    FaceRecognizer,
+    LBPHistograms,
+)
 
 ATT = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "faces" / "att"
 pytestmark = pytest.mark.skipif(not ATT.is_dir(), reason=f"AT&T faces not found at {ATT}")
@@ -38,9 +46,39 @@ def test_each_method_recognises_enrolled_people(att, method):
     assert np.mean(model.predict_closed(Xt) == np.array(yt)) >= 0.9
 
 
-def test_strangers_are_mostly_unknown_and_known_faces_mostly_named(att):
+@pytest.mark.parametrize("method", ["eigen", "fisher"])
+def test_learning_shifted_copies_recognises_faces_the_detector_boxed_off_centre(att, method):
     X, y, Xt, yt = split(att, [f"s{s}" for s in range(1, 11)])
-    model = FaceRecognizer("lbph").fit(X, y)
+    moved = list(np.concatenate(shifted(np.stack(Xt), 0.05)))
+    truth = np.tile(yt, 8)
+    plain = np.mean(FaceRecognizer(method, shift=0).fit(X, y).predict_closed(moved) == truth)
+    model = FaceRecognizer(method).fit(X, y)
+    assert model.shift_ > 0 and len(model.labels_) == 9 * len(X)
+    assert np.mean(model.predict_closed(moved) == truth) >= plain + 0.05
+
+
+def test_fisher_pca_stage_keeps_at_least_one_axis_fewer_than_the_people(att):
+    X, y, Xt, yt = split(att, [f"s{s}" for s in range(1, 11)])
+    model = FaceRecognizer("fisher", fisher_pca=2).fit(X, y)
+    assert model.components_.shape == (16 * 16, 9)  # 10 people: 9 discriminants
+    assert np.mean(model.predict_closed(Xt) == np.array(yt)) >= 0.9
+
+
+def test_each_method_preprocesses_its_own_way_unless_told(att):
+    X, y, Xt, yt = split(att, ["s1", "s2", "s3"])
+    assert FaceRecognizer("eigen").fit(X, y).preprocessing_ == PREPROCESSING["eigen"]
+    lit = Preprocessing(illumination="clahe", size=24)
+    model = FaceRecognizer("eigen", preprocessing=lit).fit(X, y)
+    assert model.preprocessing_ == lit and model.components_.shape[0] == 24 * 24
+    assert np.mean(model.predict_closed(Xt) == np.array(yt)) >= 0.8
+
+
+@pytest.mark.parametrize("method", ["eigen", "fisher", "lbph"])
+def test_strangers_are_mostly_unknown_and_known_faces_mostly_named(att, method):
+    # Fisherfaces' leave-one-person-out threshold let 85 % of these strangers in: the
+    # subspace is fitted to pull the enrolled people apart, not strangers from them.
+    X, y, Xt, yt = split(att, [f"s{s}" for s in range(1, 11)])
+    model = FaceRecognizer(method).fit(X, y)
     strangers = att["s11"] + att["s12"]
     assert np.mean(model.predict(strangers) == UNKNOWN) >= 0.8
     assert np.mean(model.predict(Xt) == np.array(yt)) >= 0.8
@@ -68,6 +106,8 @@ def test_bad_input_is_named():
         FaceRecognizer("pca").fit([np.zeros((100, 100), np.uint8)], ["a"])
     with pytest.raises(ValueError, match="one size"):
         FaceRecognizer().fit([np.zeros((100, 100), np.uint8), np.zeros((90, 90), np.uint8)], "ab")
+    with pytest.raises(ValueError, match="face shift 3.0"):
+        FaceRecognizer("eigen", shift=3).fit([np.zeros((100, 100), np.uint8)], ["a"])
     with pytest.raises(ValueError, match="not trained"):
         FaceRecognizer().predict([np.zeros((100, 100), np.uint8)])
 
@@ -118,3 +158,12 @@ def test_a_mirrored_face_is_as_near_as_the_face(att):
     same, flipped = model.identify([face, np.ascontiguousarray(face[:, ::-1])])
     assert same.name == flipped.name == "s2"
     assert same.distance == pytest.approx(flipped.distance, abs=1e-4)
+
+
+def test_eval_reports_accuracy_open_set_and_single_face_time(att):
+    people = {n: att[n] for n in list(att)[:8]}
+    f = evaluate(people, "lbph", seeds=2, strangers=2)["figures"]
+    assert f["accuracy"] >= 0.9 and f["open_set"]["tar"] >= 0.7 and f["open_set"]["far"] <= 0.3
+    assert 0 < f["predict_ms"] < 1000 and f["train_s"] > 0
+    with pytest.raises(ValueError, match="--strangers 7"):
+        evaluate(people, "lbph", seeds=1, strangers=7)

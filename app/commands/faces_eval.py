@@ -3,7 +3,9 @@
 DIR holds one folder per person. Each seed splits every person's images in half
 (enroll / test); `--strangers K` holds K people out of enrollment to measure how
 often a stranger is accepted as someone (far) and a known face is accepted with
-the right name (tar).
+the right name (tar). The crops are what the app stores; each method preprocesses
+them its own way (`--illumination` overrides its lighting step). predict_ms is one
+face at a time, as "who am I" asks.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -20,7 +23,7 @@ from app.cli import Commands, add_common
 from app.commands.people import IMAGE_SUFFIXES
 from perception.face_crops import ILLUMINATION, FaceCropper
 from perception.face_detector import FaceDetector
-from perception.recognizer import METHODS, FaceRecognizer
+from perception.recognizer import METHODS, PREPROCESSING, FaceRecognizer
 
 
 def register(cli: Commands) -> None:
@@ -32,20 +35,20 @@ def register(cli: Commands) -> None:
     faces.add_argument("--seeds", type=int, default=5)
     faces.add_argument("--detect", action="store_true", help="detect faces first (photos)")
     faces.add_argument("--strangers", type=int, default=0, metavar="K")
-    faces.add_argument("--illumination", choices=ILLUMINATION, default="none")
+    faces.add_argument(
+        "--illumination", choices=ILLUMINATION, help="lighting step (default: the method's own)"
+    )
     faces.add_argument("--json", metavar="OUT", help="write the figures as JSON")
     faces.add_argument("--plot", metavar="OUT.png", help="write the confusion matrix")
     faces.set_defaults(handler=_eval_faces)
 
 
-def load_dataset(
-    root: str | Path, detect: bool = False, illumination: str = "none"
-) -> dict[str, list[np.ndarray | None]]:
+def load_dataset(root: str | Path, detect: bool = False) -> dict[str, list[np.ndarray | None]]:
     """Crops per person (None where --detect found no face); errors name the bad file."""
     root = Path(root)
     if not root.is_dir():
         raise ValueError(f"face data set {root}: not a folder")
-    cropper = FaceCropper(illumination=illumination, align=detect)
+    cropper = FaceCropper(align=detect)
     detector = FaceDetector(full_frame_scale=1.0) if detect else None
     people = {}
     for folder in sorted(p for p in root.iterdir() if p.is_dir()):
@@ -68,15 +71,25 @@ def load_dataset(
 
 
 def evaluate(
-    people: dict[str, list[np.ndarray | None]], method: str, seeds: int = 5, strangers: int = 0
+    people: dict[str, list[np.ndarray | None]],
+    method: str,
+    seeds: int = 5,
+    strangers: int = 0,
+    illumination: str | None = None,
+    first_seed: int = 0,
+    settings: dict | None = None,
 ) -> dict:
-    """Mean figures over seeds, plus the confusion matrix of the last seed."""
+    """Mean figures over seeds first_seed, first_seed + 1, ..., plus the confusion matrix
+    of the last seed; `settings` go to FaceRecognizer as they are."""
+    preprocessing = (
+        None if illumination is None else replace(PREPROCESSING[method], illumination=illumination)
+    )
     names = sorted(people)
     if strangers >= len(names) - 1:
         raise ValueError(f"--strangers {strangers}: leaves fewer than two people to enroll")
     acc, tar, far, train_s, predict_ms = [], [], [], [], []
     confusion = np.zeros((len(names), len(names) + 1), int)  # last column: rejected
-    for seed in range(seeds):
+    for seed in range(first_seed, first_seed + seeds):
         rng = np.random.default_rng(seed)
         held_out = set(rng.choice(names, strangers, replace=False)) if strangers else set()
         X, Xt = [], []
@@ -89,13 +102,14 @@ def evaluate(
             Xt += [(im, name) for im in images[half:]]
         X, y = [im for im, _ in X], [n for _, n in X]
         started = time.perf_counter()
-        model = FaceRecognizer(method).fit(X, y)
+        options = {"preprocessing": preprocessing, **(settings or {})}
+        model = FaceRecognizer(method, **options).fit(X, y)
         train_s.append(time.perf_counter() - started)
         found = [(im, n) for im, n in Xt if im is not None]
-        started = time.perf_counter()
         closed = model.predict_closed([im for im, _ in found])
-        open_set = model.predict([im for im, _ in found])
-        predict_ms.append((time.perf_counter() - started) * 1000 / max(2 * len(found), 1))
+        started = time.perf_counter()
+        open_set = np.array([model.identify([im])[0].name for im, _ in found], dtype=object)
+        predict_ms.append((time.perf_counter() - started) * 1000 / max(len(found), 1))
         # A test image where --detect found no face counts against both figures.
         truth = np.array([n for _, n in found], dtype=object)
         acc.append(np.sum(closed == truth) / len(Xt))
@@ -103,7 +117,7 @@ def evaluate(
         if held_out:
             faces = [im for n in held_out for im in people[n] if im is not None]
             far.append(float(np.mean([p in model.classes_ for p in model.predict(faces)])))
-        if seed == seeds - 1:
+        if seed == first_seed + seeds - 1:
             confusion[:] = 0
             for t, p in zip(truth, open_set, strict=True):
                 col = names.index(p) if p in names else len(names)
@@ -142,9 +156,11 @@ def plot_confusion(confusion: np.ndarray, names: list[str], path: str | Path) ->
 def _eval_faces(args: argparse.Namespace) -> int:
     if args.seeds < 1:
         raise ValueError(f"--seeds {args.seeds}: needs at least one seed")
-    people = load_dataset(args.dataset, args.detect, args.illumination)
+    people = load_dataset(args.dataset, args.detect)
     methods = METHODS if args.method == "all" else (args.method,)
-    results = {m: evaluate(people, m, args.seeds, args.strangers) for m in methods}
+    results = {
+        m: evaluate(people, m, args.seeds, args.strangers, args.illumination) for m in methods
+    }
     report = {"methods": {m: r["figures"] for m, r in results.items()}}
     for m, f in report["methods"].items():
         o = f["open_set"]
