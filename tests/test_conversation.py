@@ -1,4 +1,8 @@
-"""Whole simulated sessions as a user has them: questions Eva asks, German, the wake word."""
+"""Whole simulated sessions as a user has them: questions Eva asks, German, a spoken script."""
+
+import shutil
+
+import pytest
 
 from app.config import Config, set_value
 from app.runner import RunOptions, run_session
@@ -75,3 +79,23 @@ def test_german_config_talks_german(tmp_path):
         "stop",
         "goodbye",
     ]
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+def test_spoken_script_is_heard_with_the_grammar_of_the_moment():
+    from app.listening import SpokenScript
+    from app.schedule import CommandSchedule
+    from speech.command_file import TimedCommand
+    from speech.commands import english
+    from speech.engines import make_recognizer
+
+    language = english(answers=True)
+    lines = ["follow me", "what is this", "follow me"]
+    script = CommandSchedule([TimedCommand(t, text, t) for t, text in enumerate(lines, 1)])
+    recognizer = make_recognizer("pocketsphinx", language, adaptation="espeak")
+    spoken = SpokenScript(script, recognizer, language, threshold=0.5)
+    assert [c.text for _, c in spoken.due(2.5)] == ["follow me", "what is this"]
+    # Now only "what is this" and "stop" may be said: "follow me" is not heard as a command.
+    spoken.listen_for(language.restricted_to({"classify_object", "stop"}))
+    assert [c.text for _, c in spoken.due(3.5)] == [""]
+    assert spoken.exhausted and [h["said"] for h in spoken.heard] == lines
