@@ -99,3 +99,19 @@ def test_spoken_script_is_heard_with_the_grammar_of_the_moment():
     spoken.listen_for(language.restricted_to({"classify_object", "stop"}))
     assert [c.text for _, c in spoken.due(3.5)] == [""]
     assert spoken.exhausted and [h["said"] for h in spoken.heard] == lines
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+def test_with_the_wake_word_only_commands_after_eva_are_heard():
+    from app.listening import SpokenScript
+    from app.schedule import CommandSchedule
+    from speech.commands import english
+    from speech.engines import make_recognizer
+
+    language = english()
+    recognizer = make_recognizer("pocketsphinx", language, adaptation="espeak")
+    spoken = SpokenScript(CommandSchedule([]), recognizer, language, wake_word=True)
+    spoken.listen_for(language)  # as the session does at start
+    assert spoken.hear("follow me").text == ""
+    heard = spoken.hear("eva follow me")
+    assert heard.text == "eva follow me" and heard.confidence >= 0.5
