@@ -2,9 +2,10 @@
 
 Runs a recogniser over the shared synthetic and real manifests and over the tuning set
 (`speech_devset.py`, built on first use) and prints each figure with its target and the
-issue's baseline. `--tune` prints, for the tuning set only, how accuracy and false commands
-trade against pocketsphinx's confidence threshold: that table, never the shared sets, is
-where `LLR_CENTER` came from. Usage:
+issue's baseline. `--tune` fits pocketsphinx's confidence curve on the tuning set only (a
+logistic regression of "the intent is right" on llr and phone mismatch) and prints how
+accuracy and false commands trade along it: that fit and table, never the shared sets, are
+where `LLR_SCALE`, `PHONE_MISMATCH_COST` and `LLR_CENTER` came from. Usage:
 
     python benchmarks/bench_speech.py [--engine pocketsphinx] [--step N]
         [--set dev|synthetic|real] [--adaptation espeak|none] [--tune]
@@ -66,7 +67,9 @@ def manifest_of(name: str) -> Path:
 
 
 def tune(recognizer, manifest: Path, step: int) -> None:
-    """Accuracy and false commands per LLR threshold on the tuning set (pocketsphinx only)."""
+    """Fit the confidence curve on the tuning set; accuracy and false commands along it."""
+    from sklearn.linear_model import LogisticRegression
+
     language = english()
     records = []
     for file, transcript in read_manifest(manifest)[::step]:
@@ -74,16 +77,29 @@ def tune(recognizer, manifest: Path, step: int) -> None:
         llr, text = recognizer.evidence()
         expected = language.parse(transcript)
         got = language.parse(text) if text else None
-        records.append((expected is not None, same_intent(got, expected), got is not None, llr))
+        if llr is not None:
+            evidence = (llr, recognizer.mismatch())
+            records.append((expected is not None, same_intent(got, expected), got, evidence))
+        else:
+            records.append((expected is not None, False, None, None))
     commands = sum(r[0] for r in records)
     others = len(records) - commands
+    scored = [r for r in records if r[3] is not None]
+    features = np.array([r[3] for r in scored])
+    right = np.array([r[0] and r[1] for r in scored])
+    fit = LogisticRegression(C=10.0).fit(features, right)
+    (to_llr, to_mismatch), bias = fit.coef_[0], fit.intercept_[0]
+    scale, cost = 1.0 / to_llr, -to_mismatch / to_llr
     print(f"tuning on {manifest} ({len(records)} utterances):")
-    print("  llr >=  intent_accuracy  false_share")
-    for threshold in (-10, -5, 0, 4, 6, 8, 9, 10, 11, 12, 15):
-        passed = [r for r in records if r[3] is not None and r[3] >= threshold]
-        right = sum(1 for r in passed if r[0] and r[1])
-        false = sum(1 for r in passed if not r[0] and r[2])
-        print(f"  {threshold:6}  {right / commands:15.3f}  {false / max(1, others):11.3f}")
+    print(f"  logistic fit: LLR_SCALE {scale:.1f}  PHONE_MISMATCH_COST {cost:.1f}")
+    print(f"  P(right) = 0.5 at llr - cost * mismatch = {-bias * scale:.1f}; LLR_CENTER is where")
+    print("  false_share first falls to <= 0.02 below")
+    print("  llr - cost * mismatch >=  intent_accuracy  false_share")
+    for threshold in (-50, -40, -35, -32, -30, -29, -28, -26, -24, -20, -10, 0, 9):
+        passed = [r for r in scored if r[3][0] - cost * r[3][1] >= threshold]
+        hits = sum(1 for r in passed if r[0] and r[1])
+        false = sum(1 for r in passed if not r[0] and r[2] is not None)
+        print(f"  {threshold:24}  {hits / commands:15.3f}  {false / max(1, others):11.3f}")
 
 
 def main(argv: list[str] | None = None) -> int:

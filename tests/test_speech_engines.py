@@ -14,8 +14,10 @@ from speech.engines.pocketsphinx_engine import (
     ADAPTATIONS,
     CONFIDENCE_THRESHOLD,
     LLR_CENTER,
+    PHONE_MISMATCH_COST,
     PocketsphinxRecognizer,
     confidence,
+    edit_distance,
 )
 from speech.evaluate import evaluate
 from speech.german import german
@@ -70,6 +72,22 @@ def test_confidence_is_a_rising_curve_in_0_1_centred_on_the_tuned_llr():
     assert confidence(LLR_CENTER - 1) < CONFIDENCE_THRESHOLD < confidence(LLR_CENTER + 1)
 
 
+def test_phone_mismatch_costs_confidence_at_its_tuned_rate():
+    assert confidence(LLR_CENTER, mismatch=0.0) == pytest.approx(CONFIDENCE_THRESHOLD)
+    assert confidence(LLR_CENTER + PHONE_MISMATCH_COST * 0.5, 0.5) == pytest.approx(0.5)
+    assert confidence(LLR_CENTER, 0.3) < CONFIDENCE_THRESHOLD
+
+
+def test_edit_distance_counts_insertions_deletions_and_substitutions():
+    stop = "S T AA P".split()
+    assert edit_distance(stop, stop) == 0
+    assert edit_distance(stop, "S T AA HH".split()) == 1
+    assert edit_distance(stop, "T AA P".split()) == 1
+    assert edit_distance(stop, "S T AA P S".split()) == 1
+    assert edit_distance(stop, []) == 4 and edit_distance([], stop) == 4
+    assert edit_distance("HH AO L T".split(), "AO P".split()) == 3
+
+
 def test_unknown_or_missing_adaptation_is_a_clear_error(monkeypatch, tmp_path):
     with pytest.raises(EngineError, match="unknown adaptation 'klingon'"):
         PocketsphinxRecognizer(english(), adaptation="klingon").open()
@@ -111,6 +129,22 @@ def test_a_spoken_command_is_heard_sure_and_a_sentence_is_rejected(sphinx, tmp_p
     assert heard.alternatives[0] == (heard.text, heard.confidence)
     other = sphinx.decode(chunks(say(tmp_path, "the weather is nice today")))
     assert other.text == "" and other.confidence < sphinx.reject_below
+
+
+@needs_espeak
+@pytest.mark.parametrize("word", ["stop", "goodbye", "again"])
+def test_one_word_commands_are_heard_sure(sphinx, tmp_path, word):
+    # llr alone left these unsure (stop: 0.11); the free phones spell them as the grammar does.
+    heard = sphinx.decode(chunks(say(tmp_path, word)))
+    assert heard.text == word and heard.confidence >= sphinx.threshold
+    assert sphinx.mismatch() < 0.3
+
+
+@needs_espeak
+def test_a_lone_word_outside_the_grammar_is_not_acted_on(sphinx, tmp_path):
+    heard = sphinx.decode(chunks(say(tmp_path, "banana")))
+    assert heard.confidence < sphinx.threshold
+    assert sphinx.mismatch() is None or sphinx.mismatch() > 0.3
 
 
 @needs_espeak

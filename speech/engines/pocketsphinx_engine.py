@@ -9,14 +9,20 @@ worse. The log-likelihood ratio per frame of speech,
 
     llr = (log P(audio | best command) - log P(audio | best phones)) / speech frames,
 
-is the evidence, and `confidence = sigmoid((llr - LLR_CENTER) / LLR_SCALE)` maps it to
-[0, 1]; `CONFIDENCE_THRESHOLD` (0.5) is llr == LLR_CENTER. `bench_speech.py --tune` prints
-how accuracy and false commands trade along llr on the tuning set (its own espeak-ng set,
-never the shared ones). Below `REJECT_BELOW` the utterance is reported as "" (nothing of
-the grammar was said); between the two the app asks again.
+is the first evidence. It alone left one-word commands ("stop", "hello") unsure: a short
+word fits the grammar little better than the free phones. The second evidence is whether the
+free phones spell what the grammar heard: `mismatch` is the edit distance between the
+hypothesis' dictionary phones and the phone loop's phones, over the longer of the two (0:
+the same phones, 1: nothing alike). "stop" spoken comes out of the phone loop as S T AA P,
+"up" taken for "halt" does not. Both go into one logistic curve,
 
-Known limit: one-word commands ("stop", "hello") fit the grammar less well relative to the
-free phones than longer ones, so they are the ones most often left unsure.
+    confidence = sigmoid((llr - PHONE_MISMATCH_COST * mismatch - LLR_CENTER) / LLR_SCALE),
+
+fitted by logistic regression on the tuning set (its own espeak-ng set, never the shared
+ones); `bench_speech.py --tune` refits it and prints how accuracy and false commands trade
+along the curve. `CONFIDENCE_THRESHOLD` (0.5) is where the curve crosses LLR_CENTER. Below
+`REJECT_BELOW` the utterance is reported as "" (nothing of the grammar was said); between
+the two the app asks again.
 
 The wheel's acoustic model knows human voices only; `adaptation="espeak"` swaps in Gaussian
 means MAP-adapted to espeak-ng speech (benchmarks/speech_adapt.py, on voices of its own), so
@@ -29,7 +35,7 @@ import functools
 import logging
 import math
 import os
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 
 import numpy as np
 
@@ -44,10 +50,13 @@ log = logging.getLogger(__name__)
 ADAPTATIONS = {"espeak": os.path.join(os.path.dirname(__file__), "espeak_means")}
 
 # The confidence curve, in pocketsphinx's log units (base 1.0001, scaled as its scores are)
-# per 10 ms frame of speech. The centre is the lowest llr at which the tuning set
-# (benchmarks/speech_devset.py) had <= 2 % false commands: 1.6 %, keeping 67 % of commands.
-LLR_CENTER = 9.0
-LLR_SCALE = 5.0
+# per 10 ms frame of speech. Scale and mismatch cost are the logistic regression's on the
+# tuning set (benchmarks/speech_devset.py, `bench_speech.py --tune`); the centre is the lowest
+# point of the curve at which that set had <= 2 % false commands: 1.6 %, keeping 84 % of its
+# commands (llr alone, centred at 9: 67 %).
+LLR_CENTER = -29.0
+LLR_SCALE = 9.0
+PHONE_MISMATCH_COST = 54.0  # llr units per unit of phone mismatch
 CONFIDENCE_THRESHOLD = 0.5  # at or above: act on the command
 REJECT_BELOW = 0.1  # below: no command was said ("" rather than "please say that again")
 
@@ -74,9 +83,26 @@ def _cmudict(path: str) -> dict[str, tuple[str, ...]]:
     return {word: tuple(p) for word, p in pronunciations.items()}
 
 
-def confidence(llr: float, center: float = LLR_CENTER, scale: float = LLR_SCALE) -> float:
-    """The log-likelihood ratio per speech frame mapped to [0, 1] (a logistic curve)."""
-    return 1.0 / (1.0 + math.exp(-max(-50.0, min(50.0, (llr - center) / scale))))
+def confidence(
+    llr: float,
+    mismatch: float = 0.0,
+    center: float = LLR_CENTER,
+    scale: float = LLR_SCALE,
+    mismatch_cost: float = PHONE_MISMATCH_COST,
+) -> float:
+    """The llr per speech frame and the phone mismatch mapped to [0, 1] (a logistic curve)."""
+    z = (llr - mismatch_cost * mismatch - center) / scale
+    return 1.0 / (1.0 + math.exp(-max(-50.0, min(50.0, z))))
+
+
+def edit_distance(a: Sequence[str], b: Sequence[str]) -> int:
+    """Levenshtein distance: insertions, deletions and substitutions turning `a` into `b`."""
+    row = list(range(len(b) + 1))
+    for i, x in enumerate(a, 1):
+        diagonal, row[0] = row[0], i
+        for j, y in enumerate(b, 1):
+            diagonal, row[j] = row[j], min(row[j] + 1, row[j - 1] + 1, diagonal + (x != y))
+    return row[-1]
 
 
 class PocketsphinxRecognizer:
@@ -84,7 +110,8 @@ class PocketsphinxRecognizer:
 
     `adaptation` names adapted means of `ADAPTATIONS` (None: the model as shipped).
     `threshold` is the confidence the app should demand (`CONFIDENCE_THRESHOLD`; the
-    evaluation uses it); below `reject_below` the text is "". `dither` adds a little
+    evaluation uses it); below `reject_below` the text is "". `llr_center`, `llr_scale`
+    and `mismatch_cost` shape the confidence curve (module docstring). `dither` adds a little
     noise, which the exact-zero silence of synthesized speech needs. pocketsphinx's
     bestpath (a lattice search after the grammar search) is off: on short commands it
     costs two thirds of the time and was no better on the tuning set.
@@ -102,6 +129,7 @@ class PocketsphinxRecognizer:
         llr_scale: float = LLR_SCALE,
         dither: bool = True,
         new_names: Iterable[str] = COMMON_NAMES,
+        mismatch_cost: float = PHONE_MISMATCH_COST,
     ) -> None:
         self.language = language
         self.adaptation = adaptation
@@ -111,6 +139,7 @@ class PocketsphinxRecognizer:
         self.llr_scale = llr_scale
         self.dither = dither
         self.new_names = tuple(new_names)
+        self.mismatch_cost = mismatch_cost
         self._decoder = None
         self._phones = None
         self._searches = 0
@@ -221,7 +250,7 @@ class PocketsphinxRecognizer:
         llr, text = self.evidence()
         if llr is None:
             return Utterance("", confidence=0.0)
-        sure = confidence(llr, self.llr_center, self.llr_scale)
+        sure = confidence(llr, self.mismatch(), self.llr_center, self.llr_scale, self.mismatch_cost)
         if sure < self.reject_below:
             return Utterance("", confidence=sure)
         return Utterance(text, confidence=sure, alternatives=((text, sure),))
@@ -240,6 +269,21 @@ class PocketsphinxRecognizer:
         logmath = self._decoder.get_logmath()
         llr = (logmath.log(best.best_score) - logmath.log(phones.best_score)) / speech
         return llr, " ".join(normalise(best.hypstr))
+
+    def mismatch(self) -> float | None:
+        """How unlike the free phones are the last hypothesis' phones: 0 alike ... 1; None: none."""
+        if self._decoder.hyp() is None or self._phones.hyp() is None:
+            return None
+        said = [
+            phone
+            for segment in self._decoder.seg()
+            if segment.word not in _FILLERS
+            for phone in self._decoder.lookup_word(segment.word).split()
+        ]
+        heard = [s.word for s in self._phones.seg() if s.word not in _FILLERS]
+        if not said:
+            return None
+        return edit_distance(said, heard) / max(len(said), len(heard))
 
     def close(self) -> None:
         self._decoder = None
