@@ -2,15 +2,17 @@
 
 The person stands, walks, leaves the head's reach and comes back (hardware/sim
 scenarios); Eva is greeted, follows, is stopped, looks left, learns the person,
-names them, looks at the table, says what is on it and says goodbye. With --speak (and
-espeak-ng and a recogniser installed) the script is spoken into the recogniser, so the
-demo runs the real speech path; otherwise it is handed over as text.
+names them, looks at the table, says what is on it and says goodbye. Where espeak-ng and
+a recogniser are installed the script is said into the recogniser (a line not understood
+is said again, more slowly), so the demo runs the real speech path; otherwise, or with
+--typed, it is handed over as text.
 """
 
 from __future__ import annotations
 
 import shutil
 import sys
+import tempfile
 
 from app.config import Config, set_value
 from app.devices import session_language
@@ -60,13 +62,28 @@ def spoken_schedule(config: Config) -> SpokenScript | None:
     )
 
 
-def run_demo(config: Config, options: RunOptions, spoken: bool = False) -> int:
+def spoken_summary(heard: list[dict]) -> str:
+    """How many script lines the recogniser took as said, first time or when said again."""
+    lines = [h for h in heard if h["attempt"] == 1]
+    right = [h for h in heard if h["heard"].lower() == h["said"].lower()]
+    again = sum(h["attempt"] > 1 for h in right)
+    text = f"demo: spoken by espeak-ng, {len(right)} of {len(lines)} lines heard as said"
+    text += f" ({again} when said again)" if again else ""
+    wrong = [h for h in heard if h["heard"].lower() != h["said"].lower()]
+    return text + "".join(f"\ndemo:   said {h['said']!r}, heard {h['heard']!r}" for h in wrong)
+
+
+def run_demo(config: Config, options: RunOptions, spoken: bool = True) -> int:
     set_value(config, "sim.scenario", "walk")
     if config.speaker.kind == "auto":
         set_value(config, "speaker.kind", "transcript")
     options.simulated = True
     schedule = (spoken_schedule(config) if spoken else None) or demo_schedule()
-    code, report = run_session(config, options, schedule=schedule)
+    # The simulated person is learnt into a database of its own, every run anew: the
+    # demo never touches the people you enrolled (nor meets its "Anna" there).
+    with tempfile.TemporaryDirectory(prefix="eva-demo-faces-") as faces:
+        options.faces_dir = faces
+        code, report = run_session(config, options, schedule=schedule)
     follow = report.get("follow", {})
     print(
         f"demo: {' -> '.join(report['states'])}\n"
@@ -76,14 +93,5 @@ def run_demo(config: Config, options: RunOptions, spoken: bool = False) -> int:
         file=sys.stderr,
     )
     if isinstance(schedule, SpokenScript):
-        right = sum(h["heard"].lower() == h["said"].lower() for h in schedule.heard)
-        print(
-            f"demo: spoken by espeak-ng, heard {right} of {len(schedule.heard)} lines as said"
-            + "".join(
-                f"\ndemo:   said {h['said']!r}, heard {h['heard']!r}"
-                for h in schedule.heard
-                if h["heard"].lower() != h["said"].lower()
-            ),
-            file=sys.stderr,
-        )
+        print(spoken_summary(schedule.heard), file=sys.stderr)
     return code

@@ -116,13 +116,16 @@ def add_objects(robot: Robot, config: Config, data: Path, simulated: bool) -> No
     robot.objects = LazyModel(lambda: load_object_model(config.objects.model, data))
 
 
-def build(config: Config, simulated: bool, data: Path | None = None) -> Build:
+def build(
+    config: Config, simulated: bool, data: Path | None = None, faces: Path | None = None
+) -> Build:
     """The robot for `config`; `simulated` puts camera and head in the simulated world;
-    `data` is the data directory (default: app.paths.data_dir())."""
+    `data` is the data directory (default: app.paths.data_dir()), `faces` the face
+    database's folder when it is not the data directory."""
     built = _build_devices(config, simulated)
     data = data or data_dir()
     add_objects(built.robot, config, data, built.world is not None)
-    built.robot.people = People(FaceDB(data), face_settings(config))
+    built.robot.people = People(FaceDB(faces or data), face_settings(config))
     built.robot.language = config.speech.language
     return built
 

@@ -116,6 +116,8 @@ class SpokenScript:
 
     # Silence around each line, as between two sentences of a person.
     LEAD_S, TAIL_S = 0.3, 0.8
+    # Words per minute of each try: asked to say it again, a person says it more slowly.
+    RATES = (160, 130)
 
     def __init__(
         self,
@@ -142,18 +144,28 @@ class SpokenScript:
         return self.script.exhausted
 
     def due(self, now: float) -> Iterator[tuple[float, TimedCommand]]:
+        """Each due line as heard; a line not understood is said again, once, more slowly
+        (after Eva's "please say that again", which the empty command makes her say)."""
         for t, command in self.script.due(now):
-            utterance = self.hear(command.text)
-            intent = understand(utterance, self.grammar.language, self.threshold)
-            text = utterance.text if intent is not None else ""
-            self.heard.append(
-                {"said": command.text, "heard": text, "confidence": round(utterance.confidence, 3)}
-            )
-            yield t, TimedCommand(command.t, text, command.line)
+            for attempt, rate in enumerate(self.RATES):
+                utterance = self.hear(command.text, rate)
+                intent = understand(utterance, self.grammar.language, self.threshold)
+                text = utterance.text if intent is not None else ""
+                self.heard.append(
+                    {
+                        "said": command.text,
+                        "heard": text,
+                        "confidence": round(utterance.confidence, 3),
+                        "attempt": attempt + 1,
+                    }
+                )
+                yield t, TimedCommand(command.t, text, command.line)
+                if text:
+                    break
 
-    def hear(self, text: str) -> Utterance:
+    def hear(self, text: str, rate: int = RATES[0]) -> Utterance:
         """What the recogniser makes of `text` said by espeak-ng (all its utterances joined)."""
-        samples, rate = synthesize(text, self.voice)
+        samples, rate = synthesize(text, self.voice, rate)
         speech = to_int16(resample(samples / 32768.0, rate, SAMPLE_RATE))
         lead, tail = (np.zeros(int(s * SAMPLE_RATE), np.int16) for s in (self.LEAD_S, self.TAIL_S))
         stream = chunks(np.concatenate([lead, speech, tail]))

@@ -38,6 +38,7 @@ class RunOptions:
     host: str | None = None
     port: int | None = None
     data_dir: str | None = None
+    faces_dir: str | None = None  # the face database, if not in the data directory
 
 
 def schedule_for(commands: str):
@@ -53,7 +54,8 @@ def schedule_for(commands: str):
 
 def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int, dict]:
     """Build the devices, run until the chart ends, write the report; (exit code, report)."""
-    built = build(config, options.simulated, data_dir(options.data_dir))
+    faces = Path(options.faces_dir) if options.faces_dir else None
+    built = build(config, options.simulated, data_dir(options.data_dir), faces)
     robot = built.robot
     language = session_language(config)
     microphone = None

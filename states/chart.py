@@ -26,6 +26,7 @@ from states.replies import (
     confirmation_reply,
     failure_reply,
     reply_for,
+    say,
 )
 from states.robot import Robot
 
@@ -48,8 +49,13 @@ class EvaChart(StateChart):
     start.to(end)
 
     # A command is answered from wherever Eva waits or works; it preempts the activity.
+    # Words that were no command only get "say that again": the activity goes on.
     command = (
-        main.to(response, before="plan")
+        follow_face.to.itself(internal=True, cond="unheard", on="ask_again")
+        | learn_person.to.itself(internal=True, cond="unheard", on="ask_again")
+        | classify_object.to.itself(internal=True, cond="unheard", on="ask_again")
+        | who_am_i.to.itself(internal=True, cond="unheard", on="ask_again")
+        | main.to(response, before="plan")
         | follow_face.to(response, before="plan")
         | learn_person.to(response, before="plan")
         | classify_object.to(response, before="plan")
@@ -115,17 +121,22 @@ class EvaChart(StateChart):
     def asking(self) -> bool:
         return self.next_state == "confirm"
 
+    def unheard(self, intent: Intent | None = None) -> bool:
+        return intent is None
+
     # -- actions ------------------------------------------------------------------------
 
     def plan(self, intent: Intent | None = None, text: str = "") -> None:
         """Choose the answer and the next state for a command (None: not understood)."""
         last, language = self.reply or None, self.robot.language
         people = self.robot.people
-        if intent is not None and people is not None and "person" in intent.slots:
-            # A known person keeps the stored spelling of their name ("anna" -> "Anna").
-            stored = people.known_as(intent.slots["person"])
-            if stored is not None:
-                intent = replace(intent, slots={**intent.slots, "person": stored})
+        if intent is not None and "person" in intent.slots:
+            # A known person keeps the stored spelling of their name ("anna" -> "Anna");
+            # a new one heard in lower case (as recognisers write) gets capitals.
+            person = intent.slots["person"]
+            stored = people.known_as(person) if people is not None else None
+            person = stored or (person.title() if person.islower() else person)
+            intent = replace(intent, slots={**intent.slots, "person": person})
         self.slots = dict(intent.slots) if intent is not None else {}
         if self.confirm.is_active:
             person = self.question_about
@@ -140,6 +151,10 @@ class EvaChart(StateChart):
         self.look_goal = None
         if intent is not None and intent.name in ("look", "sleep"):
             self.look_goal = LOOK_POSES[intent.slots.get("direction", intent.name)]
+
+    def ask_again(self) -> None:
+        self.reply = say(self.robot.language, "not_understood")
+        self.robot.speaker.say(self.reply)
 
     def plan_answer(self, data: str | None = None) -> None:
         self.reply, self.next_state, self.look_goal = data or "", "main", None

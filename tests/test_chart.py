@@ -255,3 +255,14 @@ def test_replies_follow_the_robot_language(image_folder, tmp_path):
     chart.send("command", intent=command_language("de").parse("wer bin ich"), text="wer bin ich")
     assert feed_frames(robot, lambda: chart.state_id == "main")
     assert robot.speaker.transcript == ["Lass mich dich ansehen.", "Ich sehe kein Gesicht."]
+
+
+def test_words_that_are_no_command_do_not_stop_the_activity(image_folder):
+    robot = make_robot(image_folder)
+    chart = EvaChart(robot)
+    say(chart, "follow me")
+    say(chart, "what a lovely day")  # heard, but no command
+    assert chart.state_id == "follow_face"
+    assert robot.speaker.transcript[-1] == NOT_UNDERSTOOD
+    say(chart, "stop")
+    assert chart.state_id == "main" and robot.speaker.transcript[-1] == "OK, I stopped."

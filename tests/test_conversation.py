@@ -95,10 +95,11 @@ def test_spoken_script_is_heard_with_the_grammar_of_the_moment():
     recognizer = make_recognizer("pocketsphinx", language, adaptation="espeak")
     spoken = SpokenScript(script, recognizer, language, threshold=0.5)
     assert [c.text for _, c in spoken.due(2.5)] == ["follow me", "what is this"]
-    # Now only "what is this" and "stop" may be said: "follow me" is not heard as a command.
+    # Now only "what is this" and "stop" may be said: "follow me" is not heard as a command,
+    # neither first nor when said again, more slowly.
     spoken.listen_for(language.restricted_to({"classify_object", "stop"}))
-    assert [c.text for _, c in spoken.due(3.5)] == [""]
-    assert spoken.exhausted and [h["said"] for h in spoken.heard] == lines
+    assert [c.text for _, c in spoken.due(3.5)] == ["", ""]
+    assert spoken.exhausted and [h["said"] for h in spoken.heard] == [*lines, "follow me"]
 
 
 @pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")

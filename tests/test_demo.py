@@ -1,6 +1,7 @@
 """`eva demo` end to end, and the simulated session's repeatability."""
 
 import json
+import shutil
 
 import cv2
 import pytest
@@ -34,17 +35,25 @@ def demo_run(tmp_path_factory):
     return result, out
 
 
+def activities(states):
+    """The states that do something: a spoken line said again adds only response/main."""
+    return [state for state in states if state not in ("response", "main")]
+
+
 def test_demo_exits_cleanly_with_the_scripted_states(demo_run):
     result, out = demo_run
     assert result.returncode == 0, result.stderr
     report = json.loads((out / "r.json").read_text())
-    assert report["states"] == SCRIPTED_STATES
+    states, intents = report["states"], [c["intent"] for c in report["commands"] if c["intent"]]
+    assert activities(states) == activities(SCRIPTED_STATES)
+    assert states[:2] == ["start", "main"] and states[-2:] == ["response", "end"]
+    assert len(states) - len(SCRIPTED_STATES) <= 2 * (len(report["commands"]) - len(intents))
     assert report["exit"] == "end"
-    assert [c["intent"] for c in report["commands"]] == [
+    assert intents == [
         "hello", "follow", "stop", "look", "learn_person", "who_am_i", "look",
         "classify_object", "goodbye",
     ]  # fmt: skip
-    assert report["transcript"][0] == "Hello, I am Eva."
+    assert "Hello, I am Eva." in report["transcript"]
     assert "Eva: Goodbye!" in result.stdout
     assert "Eva: You are Anna." in result.stdout  # learnt, then recognised
     assert "Eva: This is a mug" in result.stdout  # the object in front of the head
@@ -58,6 +67,17 @@ def test_demo_follows_the_person_and_finds_them_again(demo_run):
     assert follow["reacquired"] is True
     assert follow["frames"] > 25 * 30  # about 29 s of following at 30 Hz
     assert follow["mean_error_px"] < 0.1 * 640
+
+
+@pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
+def test_demo_says_its_script_into_the_recogniser(demo_run):
+    result, out = demo_run
+    heard = json.loads((out / "r.json").read_text())["heard"]
+    lines = [h for h in heard if h["attempt"] == 1]
+    assert len(lines) == 9 and all(h["attempt"] <= 2 for h in heard)
+    understood = [h for h in heard if h["heard"]]
+    assert [h["heard"].lower() for h in understood] == [h["said"].lower() for h in lines]
+    assert "lines heard as said" in result.stderr
 
 
 def test_demo_reports_how_fast_stop_preempted_following(demo_run):

@@ -19,9 +19,9 @@ def register(cli: Commands) -> None:
     add_common(demo)
     _session_flags(demo)
     demo.add_argument(
-        "--speak",
+        "--typed",
         action="store_true",
-        help="say the script with espeak-ng into the recogniser (default: hand it over as text)",
+        help="hand the script over as text (default: said by espeak-ng into the recogniser)",
     )
     demo.set_defaults(handler=_demo)
 
@@ -86,7 +86,7 @@ def config_of(args: argparse.Namespace) -> Config:
 def _demo(args: argparse.Namespace) -> int:
     options = RunOptions(video=args.video, report=args.report)
     _dashboard_options(options, args)
-    return run_demo(config_of(args), options, spoken=args.speak)
+    return run_demo(config_of(args), options, spoken=not args.typed)
 
 
 def _dashboard_options(options: RunOptions, args: argparse.Namespace) -> None:
