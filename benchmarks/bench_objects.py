@@ -4,7 +4,7 @@ Prints each measured figure next to the issue's anchor (PCL 1.13's ESF + a rando
 forest on the same meshes) and target:
 
     python benchmarks/bench_objects.py [--views 40] [--poses likeliest|sampled] [--workers 2]
-        [--seeds 3] [--cache DIR]
+        [--seeds 3] [--cache DIR] [--stretch F ...]
 
 The figures use the same splits, seeds and view cache as `eva eval objects` (the first
 run renders every mesh, later runs read the cache). ESF speed and agreement with PCL:
@@ -26,7 +26,13 @@ sys.path.insert(0, str(ROOT))
 from app.commands.objects import CACHE, score, split  # noqa: E402
 from perception.esf import LENGTH as ESF_LENGTH  # noqa: E402
 from perception.esf import EsfSettings  # noqa: E402
-from perception.object_classifier import Descriptors, describe_dataset, mesh_dataset  # noqa: E402
+from perception.object_classifier import (  # noqa: E402
+    STRETCHES,
+    Descriptors,
+    describe_dataset,
+    mesh_dataset,
+    stretched_copies,
+)
 from perception.render_views import ViewSettings  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data" / "objects"
@@ -36,13 +42,17 @@ ANCHOR = {"views": 0.967, "instances": 0.788}
 TARGET = {"views": 0.97, "instances": 0.85}
 
 
-def bench_accuracy(views: ViewSettings, workers: int, cache: str | None, seeds: int) -> None:
+def bench_accuracy(
+    views: ViewSettings, workers: int, cache: str | None, seeds: int, stretches: tuple[float, ...]
+) -> None:
     items = mesh_dataset(DATA / "meshes")
+    copies = stretched_copies(items, stretches)
     start = time.time()
-    data = describe_dataset(items, views, EsfSettings(), cache, workers)
+    data = describe_dataset(items + copies, views, EsfSettings(), cache, workers)
     print(
         f"\n== classification ({len(items)} meshes x {views.views} views, {views.poses} poses, "
-        f"{np.mean(data.points):.0f} points per view, described in {time.time() - start:.0f} s)"
+        f"{np.mean(data.points[data.original]):.0f} points per view, training copies stretched"
+        f" {', '.join(map(str, stretches)) or 'none'}; described in {time.time() - start:.0f} s)"
     )
     # the same split with ESF alone (one seed: fitting is slow) shows what shape features add
     esf_only = Descriptors(data.items, data.X[:, :ESF_LENGTH], data.mesh, data.points)
@@ -70,12 +80,13 @@ def main() -> int:
     parser.add_argument("--seeds", type=int, default=3)
     parser.add_argument("--poses", choices=("likeliest", "sampled"), default=ViewSettings.poses)
     parser.add_argument("--cache", default=str(CACHE), help="rendered views and their ESF")
+    parser.add_argument("--stretch", type=float, nargs="+", default=STRETCHES, metavar="F")
     args = parser.parse_args()
     if not DATA.is_dir():
         print(f"objects data absent ({DATA}): nothing to measure")
         return 0
     views = ViewSettings(views=args.views, poses=args.poses)
-    bench_accuracy(views, args.workers, args.cache, args.seeds)
+    bench_accuracy(views, args.workers, args.cache, args.seeds, tuple(args.stretch))
     return 0
 
 

@@ -3,9 +3,11 @@
 Thesis 5.3: one folder of meshes per class, clouds rendered from many viewpoints,
 ESF per view, a random forest. Each view's ESF is followed by a few cheap shape
 features (perception/shape_features.py: proportions and profiles) that lift
-accuracy on object instances the forest never saw. The trained model is stored with skops (no
-pickle: loading refuses any type that is not a plain scikit-learn/numpy one)
-together with its classes, the ESF and view settings and a hash of the meshes.
+accuracy on object instances the forest never saw, as do training copies of
+each mesh stretched and squashed in height (`stretched_copies`). The trained
+model is stored with skops (no pickle: loading refuses any type that is not a
+plain scikit-learn/numpy one) together with its classes, the ESF and view
+settings and a hash of the meshes.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ from perception.shape_features import shape_features
 FORMAT = "eva-object-model/2"  # /2: ESF followed by the shape features
 # the one type a fitted forest holds beyond skops's default trust (the trees' arrays)
 TRUSTED = ("sklearn.tree._tree.Tree",)
+# height factors of the stretched training copies of each mesh (see `stretched_copies`)
+STRETCHES = (0.7, 1.4)
 
 
 class ModelError(ValueError):
@@ -46,11 +50,16 @@ class Prediction:
 
 @dataclass(frozen=True)
 class MeshItem:
-    """One mesh of a training set: its class, file and near-duplicate family."""
+    """One mesh of a training set: its class, file and near-duplicate family.
+
+    `stretch` scales the mesh's height in its resting pose: a stretched or squashed
+    training copy (1.0 is the mesh as it is).
+    """
 
     label: str
     path: Path
     family: str
+    stretch: float = 1.0
 
 
 def mesh_dataset(folder: str | os.PathLike[str]) -> list[MeshItem]:
@@ -90,6 +99,19 @@ def _families(root: Path) -> dict[str, str]:
     return {}
 
 
+def stretched_copies(items: list[MeshItem], stretches: tuple[float, ...]) -> list[MeshItem]:
+    """Each item once per height factor in `stretches`: taller and squatter training copies.
+
+    Instances of a class differ in proportions (squat and slender vases); copies that
+    stretch or squash each training mesh let the forest see proportions between and
+    beyond those of the meshes it has. A copy stays in its mesh's family.
+    """
+    for factor in stretches:
+        if not (np.isfinite(factor) and factor > 0):
+            raise ModelError(f"stretch {factor!r}: a height factor must be a positive number")
+    return [replace(item, stretch=float(f)) for f in stretches if f != 1.0 for item in items]
+
+
 def dataset_hash(items: list[MeshItem]) -> str:
     """SHA-256 over the class names and contents of the meshes (file order independent)."""
     digest = hashlib.sha256()
@@ -104,17 +126,20 @@ def describe(points: np.ndarray, settings: EsfSettings) -> np.ndarray:
     return np.concatenate([esf(points, settings), shape_features(points)])
 
 
-def training_views(mesh: Mesh, views: ViewSettings, size_m: float | None = 0.2) -> list[Cloud]:
+def training_views(
+    mesh: Mesh, views: ViewSettings, size_m: float | None = 0.2, stretch: float = 1.0
+) -> list[Cloud]:
     """The rendered views of a mesh that show enough of it to describe (50+ points).
 
     The mesh is first scaled to `size_m` and put in its likeliest resting pose, or
     with `views.poses == "sampled"` each view's pose is drawn by its probability;
-    None means the mesh already stands on z = 0 at its real size.
+    None means the mesh already stands on z = 0 at its real size. A `stretch` other
+    than 1 then scales the height of each pose (and `size_m` again its longest side).
     """
     if size_m is None:
-        clouds = render_views(mesh, views)
+        clouds = render_views(_stretched(mesh, stretch, None), views)
     else:
-        poses = stable_poses(mesh, size_m)
+        poses = [(_stretched(m, stretch, size_m), p) for m, p in stable_poses(mesh, size_m)]
         if views.poses == "likeliest":
             poses = [max(poses, key=lambda pose: pose[1])]
         weights = np.array([p for _, p in poses])
@@ -128,6 +153,16 @@ def training_views(mesh: Mesh, views: ViewSettings, size_m: float | None = 0.2) 
     if not clouds:
         raise MeshError(f"{mesh.name}: no view shows enough of the mesh to describe")
     return clouds
+
+
+def _stretched(mesh: Mesh, stretch: float, size_m: float | None) -> Mesh:
+    """`mesh` (standing on z = 0) with its height scaled, then its longest side `size_m`."""
+    if stretch == 1.0:
+        return mesh
+    vertices = mesh.vertices * [1.0, 1.0, stretch]
+    if size_m is not None:
+        vertices *= size_m / np.ptp(vertices[np.unique(mesh.faces)], axis=0).max()
+    return Mesh(vertices, mesh.faces, mesh.name)
 
 
 def view_descriptors(
@@ -156,6 +191,11 @@ class Descriptors:
     def families(self) -> np.ndarray:
         return np.array([self.items[m].family for m in self.mesh])
 
+    @property
+    def original(self) -> np.ndarray:
+        """Rows of views of meshes as they are (not of stretched copies): the ones to test on."""
+        return np.array([self.items[m].stretch == 1.0 for m in self.mesh])
+
 
 def describe_dataset(
     items: list[MeshItem],
@@ -167,12 +207,24 @@ def describe_dataset(
 ) -> Descriptors:
     """Descriptors of all meshes; each mesh's views get their own seed (from its position).
 
+    A stretched copy gets a quarter of the views: it widens what the class covers while the
+    meshes as they are keep most of the weight (and rendering stays affordable).
     With `cache`, each mesh's rendered views and their ESF (the expensive part) are
-    kept in an .npz named by a hash of the file and the settings, so re-running an
-    evaluation renders nothing twice; the cheap shape features are recomputed.
+    kept in an .npz named by a hash of the file, the stretch and the settings, so
+    re-running an evaluation renders nothing twice; the cheap shape features are recomputed.
     """
     jobs = [
-        (item.path, replace(views, seed=views.seed + k), settings, cache)
+        (
+            item.path,
+            replace(
+                views,
+                views=views.views if item.stretch == 1.0 else max(1, views.views // 4),
+                seed=views.seed + k,
+            ),
+            settings,
+            cache,
+            item.stretch,
+        )
         for k, item in enumerate(items)
     ]
     if workers > 1:
@@ -191,11 +243,13 @@ def describe_dataset(
     return Descriptors(tuple(items), X, mesh, np.concatenate([r[1] for r in results]))
 
 
-def _describe_cached(path: Path, views: ViewSettings, settings: EsfSettings, cache):
+def _describe_cached(path: Path, views: ViewSettings, settings: EsfSettings, cache, stretch: float):
     key = None
     if cache is not None:
         digest = hashlib.sha256(path.read_bytes())
         digest.update(repr((asdict(views), asdict(settings))).encode())
+        if stretch != 1.0:  # so a mesh as it is keeps the key it had before stretches existed
+            digest.update(f"stretch {stretch!r}".encode())
         key = Path(cache) / f"{digest.hexdigest()[:24]}.npz"
         if key.is_file():
             with np.load(key) as stored:
@@ -203,7 +257,7 @@ def _describe_cached(path: Path, views: ViewSettings, settings: EsfSettings, cac
             clouds = np.split(points, np.cumsum(lengths)[:-1])
             shapes = np.stack([shape_features(c) for c in clouds])
             return np.hstack([values, shapes]), lengths
-    clouds = training_views(load_mesh(path), views)
+    clouds = training_views(load_mesh(path), views, stretch=stretch)
     values = np.stack([esf(c.points, settings) for c in clouds])
     shapes = np.stack([shape_features(c.points) for c in clouds])
     lengths = np.array([len(c) for c in clouds])
@@ -283,14 +337,17 @@ def train_model(
     settings: EsfSettings | None = None,
     classifier: ObjectClassifier | None = None,
     progress: Callable[[MeshItem], None] | None = None,
+    stretches: tuple[float, ...] = STRETCHES,
 ) -> ObjectModel:
-    """Render, describe and learn every mesh under `folder` (one sub-folder per class)."""
+    """Render, describe and learn every mesh under `folder` (one sub-folder per class),
+    and its copies stretched in height by each factor of `stretches`."""
     views = views or ViewSettings()
     settings = settings or EsfSettings()
     items = mesh_dataset(folder)
     if len({i.label for i in items}) < 2:
         raise ModelError(f"{folder}: training needs at least two class folders")
-    data = describe_dataset(items, views, settings, progress=progress)
+    copies = stretched_copies(items, stretches)
+    data = describe_dataset(items + copies, views, settings, progress=progress)
     fitted = (classifier or ObjectClassifier()).fit(data.X, data.y)
     return ObjectModel(fitted, settings, views, dataset_hash(items))
 

@@ -24,6 +24,8 @@ from perception.object_classifier import (
     load_model,
     mesh_dataset,
     save_model,
+    stretched_copies,
+    training_views,
     view_descriptors,
 )
 from perception.procedural_objects import make_object
@@ -146,8 +148,6 @@ def test_stable_poses_of_a_brick_lie_flat_most_often():
 
 
 def test_sampled_poses_render_a_mesh_in_more_than_its_likeliest_pose():
-    from perception.object_classifier import training_views
-
     mug = make_object("mug", 1)
     settings = ViewSettings(views=6, surface_samples=20_000, seed=3)
     likeliest = training_views(mug, settings)
@@ -184,6 +184,35 @@ def test_described_views_are_cached_and_read_back(tmp_path):
     assert len(list((tmp_path / "cache").glob("*.npz"))) == 4 and len(other.X) == 2
 
 
+def test_stretched_copies_are_taller_or_squatter_and_cached_apart(tmp_path):
+    (tmp_path / "meshes" / "box").mkdir(parents=True)
+    (tmp_path / "meshes" / "ball").mkdir(parents=True)
+    write_obj(make_object("box", 1), tmp_path / "meshes" / "box" / "box.obj")
+    write_obj(make_object("ball", 1), tmp_path / "meshes" / "ball" / "ball.obj")
+    items = mesh_dataset(tmp_path / "meshes")
+    copies = stretched_copies(items, (0.5, 1.0, 2.0))
+    assert [(c.label, c.family, c.stretch) for c in copies] == [
+        (i.label, i.family, f) for f in (0.5, 2.0) for i in items
+    ]
+    # seen from the horizon (camera y is down), the box's height against its width grows
+    # with the stretch
+    settings = ViewSettings(views=1, elevation_deg=(0.0, 0.0), noise=False, surface_samples=10_000)
+    box = make_object("box", 1)
+    shapes = []
+    for factor in (0.5, 1.0, 2.0):
+        points = training_views(box, settings, stretch=factor)[0].points
+        shapes.append(np.ptp(points[:, 1]) / np.ptp(points[:, 0]))
+    assert shapes[0] < 0.7 * shapes[1] and shapes[2] > 1.4 * shapes[1]
+    views = ViewSettings(views=4, surface_samples=20_000)
+    data = describe_dataset(items + copies, views, EsfSettings(), cache=tmp_path / "cache")
+    assert len(list((tmp_path / "cache").glob("*.npz"))) == 6  # each stretch its own entry
+    # a copy gets a quarter of the views; only views of the meshes as they are are original
+    assert [int(np.sum(data.mesh == m)) for m in range(6)] == [4, 4, 1, 1, 1, 1]
+    assert data.original.tolist() == [True] * 8 + [False] * 4
+    with pytest.raises(ModelError, match="stretch -1"):
+        stretched_copies(items, (-1.0,))
+
+
 def test_empty_class_folder_is_a_clear_error(tmp_path):
     (tmp_path / "mug").mkdir()
     with pytest.raises(ModelError, match="mug"):
@@ -216,6 +245,24 @@ def test_instance_split_keeps_near_duplicate_families_on_one_side():
     train, test = split(data, "views", 0)
     for m in range(len(items)):  # every instance on both sides, different views
         assert train[mesh == m].sum() == 2 and test[mesh == m].sum() == 2
+
+
+def test_stretched_copies_train_on_their_familys_side_and_are_never_tested():
+    originals = [MeshItem(label, None, f"{label}{k}") for label in "ab" for k in range(3)]
+    items = tuple(originals + [replace(i, stretch=1.4) for i in originals])
+    mesh = np.repeat(np.arange(len(items)), 3)
+    data = Descriptors(items, np.zeros((len(mesh), 640)), mesh, np.zeros(len(mesh)))
+    plain = Descriptors(tuple(originals), data.X[:18], mesh[:18], data.points[:18])
+    for how in ("instances", "views"):
+        for seed in range(3):
+            train, test = split(data, how, seed)
+            assert not test[~data.original].any()
+            # the meshes as they are split exactly as without the copies
+            np.testing.assert_array_equal(test[:18], split(plain, how, seed)[1])
+            if how == "instances":
+                for family in {i.family for i in items}:
+                    rows = data.families == family
+                    assert train[rows].all() or not train[rows].any()
 
 
 def table_camera(objects, pose=lambda: HeadPose(0.0, -25.0)):

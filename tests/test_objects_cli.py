@@ -134,7 +134,7 @@ def test_eval_objects_json_has_exactly_the_documented_keys(mesh_dir, tmp_path, c
         str(tmp_path / "cache"),
     )
     result = json.loads(out)
-    assert code == 0 and len(list((tmp_path / "cache").glob("*.npz"))) == 4
+    assert code == 0 and len(list((tmp_path / "cache").glob("*.npz"))) == 4 * 3  # and copies
     assert set(result) == {
         "accuracy",
         "mean_class_accuracy",
@@ -144,6 +144,23 @@ def test_eval_objects_json_has_exactly_the_documented_keys(mesh_dir, tmp_path, c
     }
     assert set(result["per_class"]) == {"ball", "box"} and result["mean_class_accuracy"] > 0.8
     assert (tmp_path / "c.png").stat().st_size > 1000
+
+
+def test_eval_objects_trains_on_stretched_copies_and_tests_on_the_meshes(
+    mesh_dir, tmp_path, capsys
+):
+    argv = ["eval", "objects", "--meshes", str(mesh_dir), "--views", "2"]
+    argv += ["--split", "instances", "--cache", str(tmp_path / "cache")]
+    _, plain, _ = run(capsys, *argv, "--stretch", "1")
+    assert len(list((tmp_path / "cache").glob("*.npz"))) == 4
+    code, out, _ = run(capsys, *argv, "--stretch", "0.7", "1.4")
+    # the 2 x 4 stretched copies were rendered too; what is scored are the meshes
+    assert code == 0 and len(list((tmp_path / "cache").glob("*.npz"))) == 12
+    result = json.loads(out)
+    assert set(result["per_class"]) == {"ball", "box"}
+    assert result["points_per_view"] == json.loads(plain)["points_per_view"]
+    code, _, err = run(capsys, *argv, "--stretch", "0")
+    assert code != 0 and "stretch 0" in err
 
 
 def test_bad_input_fails_with_one_clear_message(tmp_path, capsys):

@@ -18,6 +18,7 @@ from app.tabletop import load_object_model
 from hardware.depth_protocol import DepthFrame
 from perception.esf import EsfSettings, esf
 from perception.object_classifier import (
+    STRETCHES,
     Descriptors,
     MeshItem,
     ObjectClassifier,
@@ -25,6 +26,7 @@ from perception.object_classifier import (
     describe_dataset,
     mesh_dataset,
     save_model,
+    stretched_copies,
     train_model,
 )
 from perception.pointcloud import Cloud, read_cloud
@@ -45,6 +47,7 @@ def register(cli: Commands) -> None:
     train.add_argument("mesh_dir", metavar="MESH_DIR")
     train.add_argument("--views", type=int, default=40, help="rendered views per mesh")
     _add_poses(train)
+    _add_stretch(train)
     train.add_argument("--out", metavar="MODEL", help="model file (default: data dir)")
     train.set_defaults(handler=_train)
 
@@ -83,6 +86,7 @@ def register(cli: Commands) -> None:
     ev_obj.add_argument("--test-meshes", metavar="B")
     ev_obj.add_argument("--views", type=int, default=40, help="rendered views per mesh")
     _add_poses(ev_obj)
+    _add_stretch(ev_obj)
     ev_obj.add_argument("--workers", type=int, default=1, help="processes rendering views")
     ev_obj.add_argument(
         "--cache",
@@ -102,6 +106,18 @@ def _add_poses(parser: argparse.ArgumentParser) -> None:
         default=ViewSettings.poses,
         help="each mesh rests in its likeliest pose (default: generalises better on the"
         " shared meshes), or each view's pose is drawn by its probability",
+    )
+
+
+def _add_stretch(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--stretch",
+        type=float,
+        nargs="+",
+        default=STRETCHES,
+        metavar="F",
+        help="also train on copies of each training mesh with its height scaled by each F"
+        f" (default {' '.join(map(str, STRETCHES))}; 1 for none); tests use the meshes as they are",
     )
 
 
@@ -128,7 +144,10 @@ def _mesh_progress(item: MeshItem) -> None:
 
 def _train(args: argparse.Namespace) -> int:
     model = train_model(
-        args.mesh_dir, ViewSettings(views=args.views, poses=args.poses), progress=_mesh_progress
+        args.mesh_dir,
+        ViewSettings(views=args.views, poses=args.poses),
+        progress=_mesh_progress,
+        stretches=tuple(args.stretch),
     )
     out = Path(args.out) if args.out else model_path(args)
     save_model(model, out)
@@ -215,14 +234,19 @@ def _eval_objects(args: argparse.Namespace) -> int:
         raise ValueError("give either --meshes or --train-meshes with --test-meshes, not both")
     views = ViewSettings(views=args.views, poses=args.poses)
     settings = EsfSettings()
-    describe = lambda folder, seed=0: describe_dataset(  # noqa: E731
-        mesh_dataset(folder),
-        replace(views, seed=seed),
-        settings,
-        cache=args.cache or None,
-        workers=args.workers,
-        progress=_mesh_progress,
-    )
+    stretches = tuple(args.stretch)
+
+    def describe(folder: str, seed: int = 0, augment: bool = True) -> Descriptors:
+        items = mesh_dataset(folder)
+        return describe_dataset(
+            items + (stretched_copies(items, stretches) if augment else []),
+            replace(views, seed=seed),
+            settings,
+            cache=args.cache or None,
+            workers=args.workers,
+            progress=_mesh_progress,
+        )
+
     runs = []
     if args.meshes:
         data = describe(args.meshes)
@@ -231,7 +255,7 @@ def _eval_objects(args: argparse.Namespace) -> int:
             runs.append(score(data, train, data, test, seed))
     elif args.train_meshes and args.test_meshes:
         train_data = describe(args.train_meshes)
-        test_data = describe(args.test_meshes, seed=10_000)  # other viewpoints as well
+        test_data = describe(args.test_meshes, seed=10_000, augment=False)  # other viewpoints
         for seed in range(args.seeds):
             everything = np.ones(len(train_data.X), bool)
             runs.append(
@@ -246,7 +270,7 @@ def _eval_objects(args: argparse.Namespace) -> int:
         "mean_class_accuracy": float(np.mean([r[1] for r in runs])),
         "per_class": {c: float(np.mean([r[2][c] for r in runs])) for c in classes},
         "esf_ms": esf_ms(data, clouds=min(10, args.views)),
-        "points_per_view": int(np.mean(data.points)),
+        "points_per_view": int(np.mean(data.points[data.original])),
     }
     if len(runs) > 1:
         spread = np.std([r[1] for r in runs])
@@ -263,14 +287,15 @@ def _eval_objects(args: argparse.Namespace) -> int:
 
 def split(data: Descriptors, how: str, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Train and test row masks: `views` halves every mesh's views; `instances` puts about a
-    third of each class's near-duplicate families (whole meshes) on the test side."""
+    third of each class's near-duplicate families (whole meshes) on the test side. Views of
+    stretched copies train only (on the side of their family)."""
     rng = np.random.default_rng(seed)
     if how == "views":
         test = np.zeros(len(data.X), bool)
         for m in np.unique(data.mesh):
             rows = np.flatnonzero(data.mesh == m)
             test[rng.choice(rows, size=len(rows) // 2, replace=False)] = True
-        return ~test, test
+        return ~test, test & data.original
     families, labels = data.families, data.y
     test = np.zeros(len(data.X), bool)
     for label in np.unique(labels):
@@ -279,7 +304,7 @@ def split(data: Descriptors, how: str, seed: int) -> tuple[np.ndarray, np.ndarra
             continue  # a class with one family cannot be tested on a new instance
         count = max(1, round(len(names) / 3))
         test |= np.isin(families, rng.choice(names, size=count, replace=False))
-    return ~test, test
+    return ~test, test & data.original
 
 
 def score(train: Descriptors, train_rows, test: Descriptors, test_rows, seed: int):
