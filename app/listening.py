@@ -17,7 +17,7 @@ import numpy as np
 
 from app.schedule import CommandSchedule, LiveCommands
 from hardware.speaker import synthesize
-from speech.audio import Endpointer, chunks, read_wav, resample, to_int16
+from speech.audio import SAMPLE_RATE, Endpointer, chunks, read_wav, resample, to_int16
 from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
 from speech.engines import listen
@@ -28,7 +28,6 @@ log = logging.getLogger(__name__)
 
 # Silence between WAV files, so the endpointer closes one utterance before the next.
 GAP_S = 1.0
-SAMPLE_RATE = 16000
 
 
 def wav_stream(paths: Iterable[str]) -> Iterator[np.ndarray]:

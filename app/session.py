@@ -110,8 +110,7 @@ class Session:
         classes = tuple(model.classes) if model is not None else ()
         if classes != self._objects:
             self._objects = classes
-            known = dict(self.language.slots["object"].values)
-            spoken = {" ".join(words): canonical for words, canonical in known.items()}
+            spoken = {" ".join(w): c for w, c in self.language.slots["object"].values}
             spoken.update({c: c for c in classes if c not in spoken.values()})
             self.language = self.language.with_slot_values("object", spoken)
         return self.language

@@ -116,3 +116,35 @@ def test_with_the_wake_word_only_commands_after_eva_are_heard():
     assert spoken.hear("follow me").text == ""
     heard = spoken.hear("eva follow me")
     assert heard.text == "eva follow me" and heard.confidence >= 0.5
+
+
+def test_the_object_models_classes_join_the_grammar_once_it_is_loaded(tmp_path):
+    import numpy as np
+
+    from app.devices import build, session_language
+    from app.schedule import CommandSchedule
+    from app.session import SimulatedSession
+    from perception.esf import EsfSettings
+    from perception.object_classifier import ObjectClassifier, ObjectModel
+    from perception.render_views import ViewSettings
+    from states.chart import EvaChart
+    from states.robot import LazyModel
+
+    config = Config()
+    set_value(config, "objects.depth", "none")
+    built = build(config, simulated=True, data=tmp_path / "data")
+    rng = np.random.default_rng(0)
+    classifier = ObjectClassifier(n_estimators=3).fit(rng.random((6, 4)), ["teapot", "cup"] * 3)
+    session = SimulatedSession(
+        built.robot, built.world, session_language(config), CommandSchedule([])
+    )
+    session.chart = EvaChart(built.robot)
+    # a model that is loaded when first asked for (the chart's start loads a configured one)
+    built.robot.objects = LazyModel(
+        lambda: ObjectModel(classifier, EsfSettings(), ViewSettings(), "test")
+    )
+    assert session._listening().parse("find the teapot") is None  # not loaded yet
+    built.robot.objects.model()
+    found = session._listening().parse("find the teapot")
+    assert found is not None and found.slots == {"object": "teapot"}
+    assert session._listening().parse("find the mug").slots == {"object": "mug"}  # still known
