@@ -20,18 +20,22 @@ def test_spoken_wavs_drive_a_simulated_session(tmp_path):
     import json
 
     wavs = []
-    for i, words in enumerate(["hello", "goodbye"]):
+    for i, words in enumerate(["follow me", "goodbye"]):
         path = tmp_path / f"{i}.wav"
         subprocess.run(["espeak-ng", "-w", str(path), words], check=True)
         wavs += ["--wav", str(path)]
     config = tmp_path / "eva.toml"
-    config.write_text('[speaker]\nkind = "transcript"\n[objects]\ndepth = "none"\n')
+    config.write_text(
+        '[speaker]\nkind = "transcript"\n[objects]\ndepth = "none"\n'
+        '[speech]\nengine = "pocketsphinx"\nadaptation = "espeak"\n'
+    )
     report = tmp_path / "r.json"
     result = run_eva("run", "--sim", "--config", str(config), "--report", str(report), *wavs)
     assert result.returncode == 0, result.stderr
-    commands = json.loads(report.read_text())["commands"]
-    assert len(commands) >= 2  # one per spoken file (then goodbye, if none was understood)
-    assert json.loads(report.read_text())["exit"] == "end"
+    report = json.loads(report.read_text())
+    assert [h["heard"] for h in report["heard"]] == ["follow me", "goodbye"]
+    assert [c["intent"] for c in report["commands"]] == ["follow", "goodbye"]
+    assert report["exit"] == "end" and "follow_face" in report["states"]
 
 
 def test_wav_stream_puts_silence_between_files(tmp_path):
