@@ -67,39 +67,48 @@ def manifest_of(name: str) -> Path:
 
 
 def tune(recognizer, manifest: Path, step: int) -> None:
-    """Fit the confidence curve on the tuning set; accuracy and false commands along it."""
+    """Choose the confidence curve on the tuning set; accuracy and false commands along it.
+
+    The mismatch cost and the centre are the pair with the most commands right among those
+    with <= 2 % false commands (a grid); the scale is a logistic fit of "right" on the
+    evidence llr - cost * mismatch.
+    """
     from sklearn.linear_model import LogisticRegression
 
     language = english()
+    rows = read_manifest(manifest)[::step]
+    commands = sum(1 for _, transcript in rows if language.parse(transcript) is not None)
+    others = len(rows) - commands
     records = []
-    for file, transcript in read_manifest(manifest)[::step]:
+    for file, transcript in rows:
         recognizer.decode(chunks(read_wav(file)))
         llr, text = recognizer.evidence()
         expected = language.parse(transcript)
         got = language.parse(text) if text else None
         if llr is not None:
-            evidence = (llr, recognizer.mismatch())
-            records.append((expected is not None, same_intent(got, expected), got, evidence))
-        else:
-            records.append((expected is not None, False, None, None))
-    commands = sum(r[0] for r in records)
-    others = len(records) - commands
-    scored = [r for r in records if r[3] is not None]
-    features = np.array([r[3] for r in scored])
-    right = np.array([r[0] and r[1] for r in scored])
-    fit = LogisticRegression(C=10.0).fit(features, right)
-    (to_llr, to_mismatch), bias = fit.coef_[0], fit.intercept_[0]
-    scale, cost = 1.0 / to_llr, -to_mismatch / to_llr
-    print(f"tuning on {manifest} ({len(records)} utterances):")
-    print(f"  logistic fit: LLR_SCALE {scale:.1f}  PHONE_MISMATCH_COST {cost:.1f}")
-    print(f"  P(right) = 0.5 at llr - cost * mismatch = {-bias * scale:.1f}; LLR_CENTER is where")
-    print("  false_share first falls to <= 0.02 below")
+            records.append(
+                (expected is not None, same_intent(got, expected), got, llr, recognizer.mismatch())
+            )
+    right = np.array([r[0] and r[1] for r in records])
+    false = np.array([not r[0] and r[2] is not None for r in records])
+    llr = np.array([r[3] for r in records])
+    mismatch = np.array([r[4] for r in records])
+
+    def along(cost: float, centre: float) -> tuple[float, float]:
+        passed = llr - cost * mismatch >= centre
+        return (right & passed).sum() / commands, (false & passed).sum() / max(1, others)
+
+    grid = [(c, z) for c in range(0, 101, 5) for z in range(-80, 21)]
+    allowed = [(along(c, z)[0], c, z) for c, z in grid if along(c, z)[1] <= 0.02]
+    _, cost, centre = max(allowed, key=lambda a: (a[0], -a[1]))
+    evidence = (llr - cost * mismatch)[:, None]
+    scale = 1.0 / LogisticRegression(C=10.0).fit(evidence, right).coef_[0, 0]
+    print(f"tuning on {manifest} ({len(rows)} utterances, {len(records)} heard as some phrase):")
+    print(f"  PHONE_MISMATCH_COST {cost}  LLR_CENTER {centre}  LLR_SCALE {scale:.1f}")
     print("  llr - cost * mismatch >=  intent_accuracy  false_share")
-    for threshold in (-50, -40, -35, -32, -30, -29, -28, -26, -24, -20, -10, 0, 9):
-        passed = [r for r in scored if r[3][0] - cost * r[3][1] >= threshold]
-        hits = sum(1 for r in passed if r[0] and r[1])
-        false = sum(1 for r in passed if not r[0] and r[2] is not None)
-        print(f"  {threshold:24}  {hits / commands:15.3f}  {false / max(1, others):11.3f}")
+    for threshold in (centre - 20, centre - 10, centre - 5, centre, centre + 5, centre + 10):
+        hits, false_share = along(cost, threshold)
+        print(f"  {threshold:24}  {hits:15.3f}  {false_share:11.3f}")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,6 +152,10 @@ def main(argv: list[str] | None = None) -> int:
         print(
             f"  intent_accuracy {scores.intent_accuracy:.3f} of {scores.commands} commands"
             f"  target >= {wanted}  ratio {scores.intent_accuracy / wanted:.2f}"
+        )
+        print(
+            f"  heard right, sure or unsure {scores.heard_right}/{scores.commands}"
+            " (the most a lower threshold could accept)"
         )
         print(
             f"  false_commands  {scores.false_commands}/{scores.non_commands} = {false_share:.3f}"

@@ -32,6 +32,7 @@ class SpeechScores:
     rtf: float
     latency_ms_p95: float
     non_commands: int = 0
+    heard_right: int = 0  # commands heard as the right one, whatever the confidence
     errors: tuple[str, ...] = field(default=(), compare=False)
 
     def as_json(self) -> dict:
@@ -88,7 +89,7 @@ def evaluate(
     if threshold is None:
         threshold = getattr(recognizer, "threshold", 0.0)
     rows = read_manifest(manifest)
-    commands = right = non_commands = false = 0
+    commands = right = heard_right = non_commands = false = 0
     cpu = audio_s = 0.0
     latencies: list[float] = []
     errors: list[str] = []
@@ -104,6 +105,7 @@ def evaluate(
         if expected is not None:
             commands += 1
             right += same_intent(got, expected)
+            heard_right += same_intent(understand(utterance, language, 0.0), expected)
             if not same_intent(got, expected):
                 errors.append(
                     f"{file.name}: {transcript!r} heard as {utterance.text!r}"
@@ -126,5 +128,6 @@ def evaluate(
         rtf=cpu / audio_s if audio_s else float("nan"),
         latency_ms_p95=float(np.percentile(latencies, 95) * 1000) if latencies else float("nan"),
         non_commands=non_commands,
+        heard_right=heard_right,
         errors=tuple(errors),
     )

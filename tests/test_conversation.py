@@ -113,7 +113,8 @@ def test_with_the_wake_word_only_commands_after_eva_are_heard():
     recognizer = make_recognizer("pocketsphinx", language, adaptation="espeak")
     spoken = SpokenScript(CommandSchedule([]), recognizer, language, wake_word=True)
     spoken.listen_for(language)  # as the session does at start
-    assert spoken.hear("follow me").text == ""
+    # Without "eva" it is no command: at most a word of one heard alone (the garbage path).
+    assert language.parse(spoken.hear("follow me").text) is None
     heard = spoken.hear("eva follow me")
     assert heard.text == "eva follow me" and heard.confidence >= 0.5
 

@@ -18,6 +18,7 @@ from speech.engines.pocketsphinx_engine import (
     PocketsphinxRecognizer,
     confidence,
     edit_distance,
+    garbage_words,
 )
 from speech.evaluate import evaluate
 from speech.german import german
@@ -59,10 +60,16 @@ def test_unknown_engine_and_auto_without_vosk_model(monkeypatch, caplog):
     assert engine.name == "pocketsphinx" and "speech engine: pocketsphinx" in caplog.text
 
 
-def test_grammar_searches_only_the_commands(sphinx):
-    grammar = sphinx.jsgf(sphinx.language.for_recognition(["Anna"]))
-    assert grammar.count("public ") == 1 and "public <command> =" in grammar
-    assert "<slot_object> =" in grammar and "garbage" not in grammar
+def test_grammar_searches_the_commands_or_one_of_their_words_alone(sphinx):
+    language = sphinx.language.for_recognition(["Anna"])
+    garbage = garbage_words(english(["Anna"]))
+    assert {"look", "find", "left", "anna", "eva"} <= set(garbage)
+    assert not {"stop", "hello", "bye", "sleep"} & set(garbage)  # commands alone
+    assert not any(w.startswith("<") for w in garbage)  # no open slot's placeholder
+    grammar = sphinx.jsgf(language, garbage)
+    assert grammar.count("public ") == 1 and "public <utterance> =" in grammar
+    assert f"<garbage> = {' | '.join(garbage)};" in grammar.splitlines()
+    assert sphinx.jsgf(language).count("public <command> =") == 1  # no garbage: commands only
 
 
 def test_confidence_is_a_rising_curve_in_0_1_centred_on_the_tuned_llr():
@@ -128,7 +135,18 @@ def test_a_spoken_command_is_heard_sure_and_a_sentence_is_rejected(sphinx, tmp_p
     assert heard.text == "what is this" and heard.confidence >= sphinx.threshold
     assert heard.alternatives[0] == (heard.text, heard.confidence)
     other = sphinx.decode(chunks(say(tmp_path, "the weather is nice today")))
-    assert other.text == "" and other.confidence < sphinx.reject_below
+    assert other.confidence < sphinx.threshold
+    assert understand(other, sphinx.language, sphinx.threshold) is None
+
+
+@needs_espeak
+@pytest.mark.parametrize("word", ["look", "find", "start", "banana", "window"])
+def test_a_lone_word_is_no_command(sphinx, tmp_path, word):
+    # Without the garbage path, "look" alone came out as "look up" with confidence 0.6-0.7.
+    heard = sphinx.decode(chunks(say(tmp_path, word)))
+    assert understand(heard, sphinx.language, sphinx.threshold) is None
+    if word in garbage_words(sphinx.language):
+        assert heard.text in ("", word)
 
 
 @needs_espeak
@@ -138,13 +156,6 @@ def test_one_word_commands_are_heard_sure(sphinx, tmp_path, word):
     heard = sphinx.decode(chunks(say(tmp_path, word)))
     assert heard.text == word and heard.confidence >= sphinx.threshold
     assert sphinx.mismatch() < 0.3
-
-
-@needs_espeak
-def test_a_lone_word_outside_the_grammar_is_not_acted_on(sphinx, tmp_path):
-    heard = sphinx.decode(chunks(say(tmp_path, "banana")))
-    assert heard.confidence < sphinx.threshold
-    assert sphinx.mismatch() is None or sphinx.mismatch() > 0.3
 
 
 @needs_espeak

@@ -18,11 +18,16 @@ the same phones, 1: nothing alike). "stop" spoken comes out of the phone loop as
 
     confidence = sigmoid((llr - PHONE_MISMATCH_COST * mismatch - LLR_CENTER) / LLR_SCALE),
 
-fitted by logistic regression on the tuning set (its own espeak-ng set, never the shared
-ones); `bench_speech.py --tune` refits it and prints how accuracy and false commands trade
-along the curve. `CONFIDENCE_THRESHOLD` (0.5) is where the curve crosses LLR_CENTER. Below
-`REJECT_BELOW` the utterance is reported as "" (nothing of the grammar was said); between
-the two the app asks again.
+chosen on the tuning set (its own espeak-ng set, never the shared ones); `bench_speech.py
+--tune` chooses it again and prints how accuracy and false commands trade along the curve.
+`CONFIDENCE_THRESHOLD` (0.5) is where the curve crosses LLR_CENTER. Below `REJECT_BELOW` the
+utterance is reported as "" (nothing of the grammar was said); between the two the app asks
+again.
+
+Words of the commands said alone ("look", "find", "start", "left") are what the phone loop
+separates worst: they fit a command that begins with them nearly as well as free phones do.
+So the grammar has them as a path of their own (`<garbage>`, weighted `GARBAGE_WEIGHT`
+against the commands); the engine reports such a word as heard, and it is no command.
 
 The wheel's acoustic model knows human voices only; `adaptation="espeak"` swaps in Gaussian
 means MAP-adapted to espeak-ng speech (benchmarks/speech_adapt.py, on voices of its own), so
@@ -50,15 +55,17 @@ log = logging.getLogger(__name__)
 ADAPTATIONS = {"espeak": os.path.join(os.path.dirname(__file__), "espeak_means")}
 
 # The confidence curve, in pocketsphinx's log units (base 1.0001, scaled as its scores are)
-# per 10 ms frame of speech. Scale and mismatch cost are the logistic regression's on the
-# tuning set (benchmarks/speech_devset.py, `bench_speech.py --tune`); the centre is the lowest
-# point of the curve at which that set had <= 2 % false commands: 1.6 %, keeping 84 % of its
-# commands (llr alone, centred at 9: 67 %).
-LLR_CENTER = -29.0
-LLR_SCALE = 9.0
-PHONE_MISMATCH_COST = 54.0  # llr units per unit of phone mismatch
+# per 10 ms frame of speech. Mismatch cost and centre are the pair that kept the most commands
+# of the tuning set (benchmarks/speech_devset.py, `bench_speech.py --tune`) at <= 2 % false
+# commands: 0.891 right at 1.6 % false; the scale is a logistic fit of "right" along it.
+LLR_CENTER = -40.0
+LLR_SCALE = 24.2
+PHONE_MISMATCH_COST = 50.0  # llr units per unit of phone mismatch
 CONFIDENCE_THRESHOLD = 0.5  # at or above: act on the command
-REJECT_BELOW = 0.1  # below: no command was said ("" rather than "please say that again")
+GARBAGE_WEIGHT = 0.1  # prior of a lone word of the grammar against a whole command
+# Below: no command was said ("" rather than "please say that again"). On the tuning set a
+# third of the non-commands fall below it and 1 of 164 commands heard right.
+REJECT_BELOW = 0.3
 
 _FILLERS = {"<sil>", "<s>", "</s>", "(NULL)", "[NOISE]", "SIL", "+NSN+", "+SPN+"}
 
@@ -105,6 +112,18 @@ def edit_distance(a: Sequence[str], b: Sequence[str]) -> int:
     return row[-1]
 
 
+def garbage_words(language: CommandLanguage) -> list[str]:
+    """The language's words that are no command alone ("look", "find", "left", "anna").
+
+    Said alone, such a word fits a command that begins with it ("look up") better than any
+    other command. Open slots' placeholders are left out: the list of names a new person may
+    have is no part of what Eva says or hears every day.
+    """
+    words = {w for phrase in language.phrases() for w in phrase.split()}
+    words |= set(language.around_words())
+    return sorted(w for w in words if not w.startswith("<") and language.parse(w) is None)
+
+
 class PocketsphinxRecognizer:
     """The en-us PocketSphinx model restricted to `language`, confidence from a phone loop.
 
@@ -130,6 +149,7 @@ class PocketsphinxRecognizer:
         dither: bool = True,
         new_names: Iterable[str] = COMMON_NAMES,
         mismatch_cost: float = PHONE_MISMATCH_COST,
+        garbage_weight: float = GARBAGE_WEIGHT,
     ) -> None:
         self.language = language
         self.adaptation = adaptation
@@ -140,6 +160,7 @@ class PocketsphinxRecognizer:
         self.dither = dither
         self.new_names = tuple(new_names)
         self.mismatch_cost = mismatch_cost
+        self.garbage_weight = garbage_weight
         self._decoder = None
         self._phones = None
         self._searches = 0
@@ -209,7 +230,9 @@ class PocketsphinxRecognizer:
                 self._decoder.add_word(label, phones, i == len(new) - 1 and variant == 0)
         self._searches += 1
         name = f"eva{self._searches}"
-        self._decoder.add_jsgf_string(name, self.jsgf(grammar_language).encode("utf-8"))
+        garbage = [w for w in garbage_words(language) if self._decoder.lookup_word(w)]
+        grammar = self.jsgf(grammar_language, garbage)
+        self._decoder.add_jsgf_string(name, grammar.encode("utf-8"))
         self._decoder.activate_search(name)
         if self._searches > 1:
             self._decoder.remove_search(f"eva{self._searches - 1}")
@@ -229,11 +252,15 @@ class PocketsphinxRecognizer:
                 language = language.with_slot_values(slot_name, keep)
         return language
 
-    @staticmethod
-    def jsgf(language: CommandLanguage) -> str:
-        """The grammar searched: the language's commands, public <command> only."""
+    def jsgf(self, language: CommandLanguage, garbage: Iterable[str] = ()) -> str:
+        """The grammar searched: the language's commands, or one `garbage` word alone."""
         rules = language.to_jsgf().replace("public <", "<")
-        return rules.replace("<command> =", "public <command> =", 1)
+        if not garbage or self.garbage_weight <= 0:
+            return rules.replace("<command> =", "public <command> =", 1)
+        return (
+            f"{rules}<garbage> = {' | '.join(garbage)};\n"
+            f"public <utterance> = /1/ <command> | /{self.garbage_weight:g}/ <garbage>;\n"
+        )
 
     def decode(self, chunks: Iterable[np.ndarray]) -> Utterance:
         if self._decoder is None:
