@@ -124,7 +124,9 @@ def main(argv: list[str] | None = None) -> int:
         from speech.engines.pocketsphinx_engine import PocketsphinxRecognizer
 
         adaptation = None if args.adaptation == "none" else args.adaptation
-        recognizer = PocketsphinxRecognizer(language, adaptation=adaptation)
+        # No utterance blanked for being unsure: the scores (at the threshold, above it) stay
+        # the same, and "heard right, sure or unsure" counts every command the grammar got.
+        recognizer = PocketsphinxRecognizer(language, adaptation=adaptation, reject_below=0.0)
         recognizer.open()
         took = []
         for names in (["Anna"], ["Anna", "Robert"], []):
