@@ -105,7 +105,8 @@ class HeardCommands(LiveCommands):
                 }
             )
             log.info("heard %r (%.2f) -> %s", utterance.text, utterance.confidence, intent)
-            self.put(TimedCommand(None, utterance.text if intent is not None else "", 0))
+            if utterance.text:  # "": no words of the grammar at all (a cough, a door): no answer
+                self.put(TimedCommand(None, utterance.text if intent is not None else "", 0))
 
 
 class SpokenScript:

@@ -18,11 +18,19 @@ def tone(seconds, rate=16000):
 @pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 def test_spoken_wavs_drive_a_simulated_session(tmp_path):
     import json
+    import wave
 
     wavs = []
-    for i, words in enumerate(["follow me", "goodbye"]):
+    for i, words in enumerate(["follow me", None, "goodbye"]):
         path = tmp_path / f"{i}.wav"
-        subprocess.run(["espeak-ng", "-w", str(path), words], check=True)
+        if words is None:  # a beep between the commands: no words at all, so no answer
+            with wave.open(str(path), "wb") as w:
+                w.setnchannels(1)
+                w.setsampwidth(2)
+                w.setframerate(16000)
+                w.writeframes(tone(0.6).tobytes())
+        else:
+            subprocess.run(["espeak-ng", "-w", str(path), words], check=True)
         wavs += ["--wav", str(path)]
     config = tmp_path / "eva.toml"
     config.write_text(
@@ -33,7 +41,7 @@ def test_spoken_wavs_drive_a_simulated_session(tmp_path):
     result = run_eva("run", "--sim", "--config", str(config), "--report", str(report), *wavs)
     assert result.returncode == 0, result.stderr
     report = json.loads(report.read_text())
-    assert [h["heard"] for h in report["heard"]] == ["follow me", "goodbye"]
+    assert [h["heard"] for h in report["heard"]] == ["follow me", "", "goodbye"]
     assert [c["intent"] for c in report["commands"]] == ["follow", "goodbye"]
     assert report["exit"] == "end" and "follow_face" in report["states"]
 
