@@ -3,7 +3,9 @@
 A recording is a folder:
     session.json    format version, configuration, camera geometry, frame rate
     frames/NNNNNN.jpg
-    events.jsonl    one JSON object a line: frames (time, pose, truth) and commands
+    depth/NNNNNN.npz  each depth capture (points, colours), in the order they were read
+    events.jsonl    one JSON object a line: frames (time, pose, truth), depth captures and
+                    commands
 
 Perception runs on the frame as stored (JPEG-decoded), not on the camera's raw
 frame, so a replay sees exactly the pixels the live run saw.
@@ -20,6 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from hardware.depth_protocol import DepthCamera, DepthFrame
 from hardware.protocols import Frame, HeadPose
 
 FORMAT = "eva-recording"
@@ -65,6 +68,7 @@ class Recorder:
         (self.folder / "session.json").write_text(json.dumps(header, indent=2) + "\n")
         self._events = (self.folder / "events.jsonl").open("w", encoding="utf-8")
         self.next_index = 0
+        self.depth_count = 0
 
     def frame(self, frame: Frame) -> Frame:
         """Store the frame; returns it as stored, for perception to use."""
@@ -89,6 +93,18 @@ class Recorder:
             }
         )
 
+    def depth(self, frame: DepthFrame) -> None:
+        """Store a depth capture (uncompressed: saving must not slow a live "what is this")."""
+        number = self.depth_count
+        folder = self.folder / "depth"
+        folder.mkdir(exist_ok=True)
+        arrays = {"points": frame.points}
+        if frame.colors is not None:
+            arrays["colors"] = frame.colors
+        np.savez(folder / f"{number:06d}.npz", **arrays)
+        self.depth_count += 1
+        self._write({"kind": "depth", "number": number, "t": frame.t, "index": frame.index})
+
     def command(self, t: float, text: str) -> None:
         self._write({"kind": "command", "t": t, "text": text, "before_frame": self.next_index})
 
@@ -99,6 +115,26 @@ class Recorder:
     def _write(self, event: dict) -> None:
         self._events.write(json.dumps(event) + "\n")
         self._events.flush()
+
+
+class RecordingDepthCamera:
+    """A depth camera whose every capture also goes into the recording."""
+
+    def __init__(self, camera: DepthCamera, recorder: Recorder):
+        self.camera = camera
+        self.recorder = recorder
+        self.name = camera.name
+
+    def open(self) -> None:
+        self.camera.open()
+
+    def read(self) -> DepthFrame:
+        frame = self.camera.read()
+        self.recorder.depth(frame)
+        return frame
+
+    def close(self) -> None:
+        self.camera.close()
 
 
 def truth_dict(truth) -> dict:
@@ -122,6 +158,7 @@ class Recording:
     frames: list[FrameEvent]
     commands: list[CommandEvent]
     end_t: float
+    depth_times: list[tuple[float, int]] = dataclasses.field(default_factory=list)  # (t, index)
 
     def image(self, index: int) -> np.ndarray:
         path = self.folder / "frames" / f"{index:06d}.jpg"
@@ -129,6 +166,17 @@ class Recording:
         if image is None:
             raise RecordingError(f"recording {self.folder}: frame {path.name} is missing or bad")
         return image
+
+    def depth(self, number: int) -> DepthFrame:
+        """The `number`-th depth capture, as it was read."""
+        path = self.folder / "depth" / f"{number:06d}.npz"
+        t, index = self.depth_times[number]
+        try:
+            with np.load(path) as arrays:
+                colors = arrays["colors"] if "colors" in arrays else None
+                return DepthFrame(t, arrays["points"], colors, index)
+        except (OSError, ValueError, KeyError) as err:
+            raise RecordingError(f"recording {self.folder}: {path.name} is missing or bad") from err
 
     def frames_with_commands(self) -> Iterator[tuple[list[CommandEvent], FrameEvent | None]]:
         """Each frame with the commands delivered just before it; trailing commands last."""
@@ -158,7 +206,7 @@ def read_recording(folder: str | Path) -> Recording:
             f"{folder} was recorded by format version {header.get('version')}; "
             f"this Eva replays version {VERSION}"
         )
-    frames, commands, end_t = [], [], None
+    frames, commands, depth_times, end_t = [], [], [], None
     events_path = folder / "events.jsonl"
     if not events_path.is_file():
         raise RecordingError(f"recording {folder}: events.jsonl is missing")
@@ -180,6 +228,10 @@ def read_recording(folder: str | Path) -> Recording:
                 commands.append(
                     CommandEvent(float(event["t"]), event["text"], int(event["before_frame"]))
                 )
+            elif kind == "depth":
+                if int(event["number"]) != len(depth_times):
+                    raise ValueError(f"depth capture {event['number']} out of order")
+                depth_times.append((float(event["t"]), int(event["index"])))
             elif kind == "end":
                 end_t = float(event["t"])
         except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
@@ -188,4 +240,4 @@ def read_recording(folder: str | Path) -> Recording:
         raise RecordingError(
             f"recording {folder} is incomplete (the session did not end; was it killed?)"
         )
-    return Recording(folder, header, frames, commands, end_t)
+    return Recording(folder, header, frames, commands, end_t, depth_times)

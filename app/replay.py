@@ -1,7 +1,8 @@
 """`eva replay`: perception and the state machine re-run on a recording, frame by frame.
 
-The recorded frames play the camera and the recorded head poses play the head,
-so a simulated session replays to the same states, commands and follow figures.
+The recorded frames play the camera, the recorded head poses the head and the recorded
+depth captures the depth camera, so a simulated session replays to the same states,
+commands, answers and follow figures.
 """
 
 from __future__ import annotations
@@ -10,14 +11,17 @@ from pathlib import Path
 
 from app.config import Config, apply
 from app.devices import build_detector, build_follow_settings, session_language
+from app.paths import data_dir
 from app.recording import Recording, read_recording
 from app.session import LockstepSession
+from app.tabletop import load_object_model
+from hardware.depth_protocol import DepthFrame
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import DeviceError, Frame, HeadPose, JointLimits
 from hardware.speaker import TranscriptSpeaker
 from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
-from states.robot import Robot
+from states.robot import LazyModel, Robot
 
 
 class ReplayCamera:
@@ -43,6 +47,29 @@ class ReplayCamera:
     def frame(self, position: int) -> Frame:
         event = self.recording.frames[position]
         return Frame(event.t, self.recording.image(event.index), event.index)
+
+    def close(self) -> None:
+        pass
+
+
+class ReplayDepthCamera:
+    """The recorded depth captures, in the order the live session read them."""
+
+    name = "recorded depth camera"
+
+    def __init__(self, recording: Recording):
+        self.recording = recording
+        self.read_so_far = 0
+
+    def open(self) -> None:
+        pass
+
+    def read(self) -> DepthFrame:
+        if self.read_so_far >= len(self.recording.depth_times):
+            raise DeviceError(self.name, "the recording holds no more captures")
+        frame = self.recording.depth(self.read_so_far)
+        self.read_so_far += 1
+        return frame
 
     def close(self) -> None:
         pass
@@ -120,8 +147,12 @@ class ReplaySession(LockstepSession):
         self._deliver_due(self.now())  # the commands after the last frame (e.g. goodbye)
 
 
-def replay(folder: str | Path) -> ReplaySession:
-    """Replay the recording in `folder`; the finished session (its chart, log and meter)."""
+def replay(folder: str | Path, data: str | Path | None = None) -> ReplaySession:
+    """Replay the recording in `folder`; the finished session (its chart, log and meter).
+
+    Recorded depth captures play the depth camera; "what is this" is answered again by the
+    object model in the data directory `data` (default: app.paths.data_dir()).
+    """
     recording = read_recording(folder)
     config = apply(Config(), recording.header["config"], f"{folder}/session.json")
     first = recording.frames[0].pose if recording.frames else HeadPose(0.0, 0.0)
@@ -136,6 +167,9 @@ def replay(folder: str | Path) -> ReplaySession:
         clock=NoWaitClock(),
     )
     robot.language = config.speech.language
+    if recording.depth_times:
+        robot.depth = ReplayDepthCamera(recording)
+        robot.objects = LazyModel(lambda: load_object_model(config.objects.model, data_dir(data)))
     session = ReplaySession(robot, recording, session_language(config))
     session.run()
     return session

@@ -14,7 +14,7 @@ from app.devices import build, session_language
 from app.listening import HeardCommands, wav_stream
 from app.overlay import VideoSink
 from app.paths import data_dir
-from app.recording import Recorder
+from app.recording import Recorder, RecordingDepthCamera
 from app.schedule import CommandSchedule, TypedCommands
 from app.session import LiveSession, LockstepSession, Session, SimulatedSession
 from speech.command_file import iter_commands, open_commands
@@ -71,6 +71,8 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
         geometry = {"width": robot.camera.width, "height": robot.camera.height}
         geometry["fov_deg"] = list(robot.camera.fov_deg)
         recorder = Recorder(options.record, dataclasses.asdict(config), geometry, config.sim.fps)
+        if robot.depth is not None:
+            robot.depth = RecordingDepthCamera(robot.depth, recorder)
     board, dashboard = _start_dashboard(config, options)
     common = {"video": video, "max_s": options.max_s, "recorder": recorder, "status": board}
     session: Session

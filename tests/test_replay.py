@@ -9,7 +9,7 @@ from app.recording import RecordingError, read_recording
 from app.replay import replay
 from app.runner import make_report
 
-COMMANDS = "0.5 hello\n1 follow me\n5 stop\n5.5 look left\n6 goodbye\n"
+COMMANDS = "0.5 hello\n1 follow me\n5 stop\n5.5 look down\n6 what is this\n12 goodbye\n"
 WALL_CLOCK_FIELDS = {"preempt_ms", "wall_s"}
 
 
@@ -42,6 +42,34 @@ def test_replay_reproduces_the_live_report(recorded):
         assert again[key] == live[key], key
     assert live["follow"]["frames"] > 100  # it really followed
     assert "follow_face" in again["states"]
+    # the object was classified again from the recorded depth captures, to the same answer
+    assert "classify_object" in again["states"]
+    assert any(line.startswith("This is a") for line in again["transcript"])
+
+
+def test_a_replay_without_its_depth_captures_cannot_see_the_object(recorded, tmp_path):
+    import shutil
+
+    copy = tmp_path / "no-depth"
+    shutil.copytree(recorded / "session", copy)
+    events = (copy / "events.jsonl").read_text().splitlines()
+    kept = [e for e in events if json.loads(e)["kind"] != "depth"]
+    (copy / "events.jsonl").write_text("\n".join(kept) + "\n")
+    session = replay(copy)
+    live = json.loads((recorded / "live.json").read_text())
+    report = make_report(session, session.chart, 0.0)
+    assert report["transcript"] != live["transcript"]
+    assert not any(line.startswith("This is a") for line in report["transcript"])
+
+
+def test_a_bad_depth_capture_is_named(recorded, tmp_path):
+    import shutil
+
+    copy = tmp_path / "bad-depth"
+    shutil.copytree(recorded / "session", copy)
+    (copy / "depth" / "000000.npz").write_bytes(b"not numpy")
+    with pytest.raises(RecordingError, match="000000.npz is missing or bad"):
+        read_recording(copy).depth(0)
 
 
 def test_replay_command_writes_the_report(recorded, tmp_path):

@@ -112,7 +112,7 @@ def _replay(args: argparse.Namespace) -> int:
     from app.replay import replay
 
     started = time.perf_counter()
-    session = replay(args.folder)
+    session = replay(args.folder, args.data_dir)
     report = make_report(session, session.chart, time.perf_counter() - started)
     if args.report:
         Path(args.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
