@@ -24,9 +24,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from app.commands.objects import CACHE, score, split  # noqa: E402
-from perception.esf import LENGTH as ESF_LENGTH  # noqa: E402
 from perception.esf import EsfSettings  # noqa: E402
 from perception.object_classifier import (  # noqa: E402
+    ESF_COLUMNS,
     STRETCHES,
     Descriptors,
     describe_dataset,
@@ -54,8 +54,8 @@ def bench_accuracy(
         f"{np.mean(data.points[data.original]):.0f} points per view, training copies stretched"
         f" {', '.join(map(str, stretches)) or 'none'}; described in {time.time() - start:.0f} s)"
     )
-    # the same split with ESF alone (one seed: fitting is slow) shows what shape features add
-    esf_only = Descriptors(data.items, data.X[:, :ESF_LENGTH], data.mesh, data.points)
+    # the same split with the (pooled) ESF alone, one seed, shows what shape features add
+    esf_only = Descriptors(data.items, data.X[:, :ESF_COLUMNS], data.mesh, data.points)
     for how in ("views", "instances"):
         for name, part, count in (("ESF + shape", data, seeds), ("ESF alone", esf_only, 1)):
             runs = []

@@ -1,10 +1,13 @@
 """The object classifier: a random forest on ESF descriptors of views rendered from meshes.
 
 Thesis 5.3: one folder of meshes per class, clouds rendered from many viewpoints,
-ESF per view, a random forest. Each view's ESF is followed by a few cheap shape
-features (perception/shape_features.py: proportions and profiles) that lift
-accuracy on object instances the forest never saw, as do training copies of
-each mesh stretched and squashed in height (`stretched_copies`). The trained
+ESF per view, a random forest. The forest sees each ESF histogram pooled into
+ESF_BINS coarse bins, followed by a few cheap shape features
+(perception/shape_features.py: proportions, profiles, roundness); the forest is an
+extremely randomised one (scikit-learn's ExtraTreesClassifier). Each of these
+lifts accuracy on object instances the forest never saw (64 fine bins let trees
+learn the noise of one mesh's views), as do training copies of each mesh
+stretched and squashed in height (`stretched_copies`). The trained
 model is stored with skops (no pickle: loading refuses any type that is not a
 plain scikit-learn/numpy one) together with its classes, the ESF and view
 settings and a hash of the meshes.
@@ -20,19 +23,23 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from sklearn.ensemble import RandomForestClassifier
+from sklearn.ensemble import ExtraTreesClassifier
 
-from perception.esf import EsfSettings, esf
+from perception.esf import BINS, EsfSettings, esf
 from perception.meshes import Mesh, MeshError, load_mesh, mesh_files, stable_poses
 from perception.pointcloud import Cloud
 from perception.render_views import ViewSettings, render_views
 from perception.shape_features import shape_features
 
-FORMAT = "eva-object-model/2"  # /2: ESF followed by the shape features
+FORMAT = "eva-object-model/3"  # /2: ESF and shape features; /3: pooled ESF, extra trees
 # the one type a fitted forest holds beyond skops's default trust (the trees' arrays)
 TRUSTED = ("sklearn.tree._tree.Tree",)
 # height factors of the stretched training copies of each mesh (see `stretched_copies`)
 STRETCHES = (0.7, 1.4)
+# bins per ESF histogram the forest sees (the descriptor's 64 summed in groups), and the
+# descriptor columns they make, before the shape features
+ESF_BINS = 4
+ESF_COLUMNS = 10 * ESF_BINS
 
 
 class ModelError(ValueError):
@@ -121,9 +128,16 @@ def dataset_hash(items: list[MeshItem]) -> str:
     return digest.hexdigest()
 
 
+def pooled_esf(values: np.ndarray) -> np.ndarray:
+    """ESF descriptors (... x 640) with each histogram's bins summed into ESF_BINS."""
+    values = np.asarray(values)
+    grouped = values.reshape(*values.shape[:-1], 10, ESF_BINS, BINS // ESF_BINS)
+    return grouped.sum(axis=-1).reshape(*values.shape[:-1], ESF_COLUMNS)
+
+
 def describe(points: np.ndarray, settings: EsfSettings) -> np.ndarray:
-    """The classifier's input for one object's points: ESF then the shape features."""
-    return np.concatenate([esf(points, settings), shape_features(points)])
+    """The classifier's input for one object's points: pooled ESF then the shape features."""
+    return np.concatenate([pooled_esf(esf(points, settings)), shape_features(points)])
 
 
 def training_views(
@@ -211,7 +225,8 @@ def describe_dataset(
     meshes as they are keep most of the weight (and rendering stays affordable).
     With `cache`, each mesh's rendered views and their ESF (the expensive part) are
     kept in an .npz named by a hash of the file, the stretch and the settings, so
-    re-running an evaluation renders nothing twice; the cheap shape features are recomputed.
+    re-running an evaluation renders nothing twice; the cheap shape features are recomputed
+    (and the ESF pooled) as they are read.
     """
     jobs = [
         (
@@ -256,7 +271,7 @@ def _describe_cached(path: Path, views: ViewSettings, settings: EsfSettings, cac
                 lengths, points, values = stored["points"], stored["clouds"], stored["esf"]
             clouds = np.split(points, np.cumsum(lengths)[:-1])
             shapes = np.stack([shape_features(c) for c in clouds])
-            return np.hstack([values, shapes]), lengths
+            return np.hstack([pooled_esf(values), shapes]), lengths
     clouds = training_views(load_mesh(path), views, stretch=stretch)
     values = np.stack([esf(c.points, settings) for c in clouds])
     shapes = np.stack([shape_features(c.points) for c in clouds])
@@ -267,11 +282,15 @@ def _describe_cached(path: Path, views: ViewSettings, settings: EsfSettings, cac
         points = np.concatenate([c.points for c in clouds]).astype(np.float32)
         np.savez(partial, esf=values, points=lengths, clouds=points)
         os.replace(partial, key)
-    return np.hstack([values, shapes]), lengths
+    return np.hstack([pooled_esf(values), shapes]), lengths
 
 
 class ObjectClassifier:
-    """Random forest on descriptors, scikit-learn style: configure, `fit(X, y)`, `predict`."""
+    """Extra-trees forest on descriptors, scikit-learn style: configure, `fit(X, y)`, `predict`.
+
+    Extremely randomised trees (random split thresholds, no bootstrap) generalise to new
+    instances better than a random forest on these descriptors (issue #5 experiments).
+    """
 
     def __init__(
         self,
@@ -292,7 +311,7 @@ class ObjectClassifier:
         labels = np.asarray(y)
         if len(np.unique(labels)) < 2:
             raise ModelError("training needs at least two classes")
-        self.forest_ = RandomForestClassifier(
+        self.forest_ = ExtraTreesClassifier(
             n_estimators=self.n_estimators,
             max_features=self.max_features,
             min_samples_leaf=self.min_samples_leaf,

@@ -14,6 +14,8 @@ from hardware.sim.head import SimulatedHead
 from perception.esf import EsfSettings
 from perception.meshes import Mesh, stable_poses
 from perception.object_classifier import (
+    ESF_BINS,
+    ESF_COLUMNS,
     FORMAT,
     Descriptors,
     MeshItem,
@@ -23,6 +25,7 @@ from perception.object_classifier import (
     describe_dataset,
     load_model,
     mesh_dataset,
+    pooled_esf,
     save_model,
     stretched_copies,
     training_views,
@@ -30,7 +33,7 @@ from perception.object_classifier import (
 )
 from perception.procedural_objects import make_object
 from perception.render_views import ViewSettings, render_views, sample_surface
-from perception.shape_features import LENGTH, NORMAL_BINS, shape_features
+from perception.shape_features import LENGTH, NORMAL_BINS, SECTIONS, shape_features
 from states.classify_object import ClassifyObject, FindObject, classify_cloud
 from tests.test_pointcloud import write_obj
 
@@ -125,6 +128,46 @@ def test_width_profile_finds_the_wide_end_of_a_spoon():
     assert spoon[1] < 0.1 and spoon[0] > knife[0]  # flat; wider for its length than a bar
 
 
+def revolved(radius, rng: np.random.Generator, handle: bool = False) -> np.ndarray:
+    """The surface of revolution with `radius(z)` (z in 0..0.1 m), optionally with a handle."""
+    z, angle = rng.uniform(0, 0.1, 6000), rng.uniform(0, 2 * np.pi, 6000)
+    points = np.column_stack([radius(z) * np.cos(angle), radius(z) * np.sin(angle), z])
+    if handle:
+        a = rng.uniform(-np.pi / 2, np.pi / 2, 1500)  # a half ring beside the body
+        ring = np.column_stack([0.03 + 0.025 * np.cos(a), 0 * a, 0.05 + 0.025 * np.sin(a)])
+        points = np.vstack([points, ring])
+    return points + rng.normal(0, 0.0005, points.shape)  # depth noise
+
+
+def test_cross_sections_tell_round_from_square_a_neck_and_a_handle():
+    rng = np.random.default_rng(3)
+    start = 5 + 24 + 18  # proportions, profiles and grid come first
+    spread, radius = slice(start, start + 3), slice(start + 7, start + 7 + SECTIONS)
+    residual = slice(start + 7 + SECTIONS, start + 7 + 2 * SECTIONS)
+    vase = shape_features(revolved(lambda z: 0.04 - 0.25 * z, rng))
+    cylinder = shape_features(revolved(lambda z: 0.03 + 0 * z, rng))
+    mug = shape_features(revolved(lambda z: 0.03 + 0 * z, rng, handle=True))
+    side = rng.uniform(-0.03, 0.03, (6000, 2))
+    faces = rng.integers(0, 2, 6000).astype(bool)
+    side[faces, 0] = np.sign(side[faces, 0]) * 0.03  # points on the four sides of a box
+    side[~faces, 1] = np.sign(side[~faces, 1]) * 0.03
+    box = shape_features(np.column_stack([side, rng.uniform(0, 0.1, 6000)]))
+    # round about one axis (residuals relative to the radius), a box is not
+    assert cylinder[spread].min() < 0.03 and vase[spread].min() < 0.06 < 0.1 < box[spread].min()
+    r = vase[radius]
+    assert max(r[0], r[-1]) > 1.5 * min(r[0], r[-1])  # a vase narrows along its axis
+    assert cylinder[radius].max() < 1.1 * cylinder[radius].min()  # a cylinder does not
+    assert mug[residual].max() > 5 * cylinder[residual].max()  # a handle's slices fit no circle
+
+
+def test_pooled_esf_sums_each_histograms_bins():
+    values = np.arange(2 * 640, dtype=float).reshape(2, 640)
+    pooled = pooled_esf(values)
+    assert pooled.shape == (2, ESF_COLUMNS)
+    np.testing.assert_allclose(pooled.sum(axis=1), values.sum(axis=1))
+    np.testing.assert_allclose(pooled[0, ESF_BINS], values[0, 64 : 64 + 64 // ESF_BINS].sum())
+
+
 def test_shape_features_reject_what_is_not_a_cloud():
     with pytest.raises(ValueError, match="N x 3"):
         shape_features(np.zeros((10, 2)))
@@ -170,7 +213,7 @@ def test_described_views_are_cached_and_read_back(tmp_path):
     views = ViewSettings(views=2, surface_samples=20_000)
     fresh = describe_dataset(items, views, EsfSettings(), cache=tmp_path / "cache")
     stored = sorted((tmp_path / "cache").glob("*.npz"))
-    assert len(stored) == 2 and fresh.X.shape == (4, 640 + LENGTH)
+    assert len(stored) == 2 and fresh.X.shape == (4, ESF_COLUMNS + LENGTH)
     again = describe_dataset(items, views, EsfSettings(), cache=tmp_path / "cache")
     np.testing.assert_allclose(again.X, fresh.X)
     # what is read back is the cache's ESF (not a new rendering): marked values come back
@@ -179,7 +222,7 @@ def test_described_views_are_cached_and_read_back(tmp_path):
     parts["esf"][:] = 0.5
     np.savez(stored[0], **parts)
     marked = describe_dataset(items, views, EsfSettings(), cache=tmp_path / "cache").X
-    assert (marked[:, :640] == 0.5).all(axis=1).sum() == 2
+    assert (marked[:, :ESF_COLUMNS] == 0.5 * 64 / ESF_BINS).all(axis=1).sum() == 2
     other = describe_dataset(items, ViewSettings(views=1), EsfSettings(), cache=tmp_path / "cache")
     assert len(list((tmp_path / "cache").glob("*.npz"))) == 4 and len(other.X) == 2
 
