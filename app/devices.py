@@ -7,8 +7,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from app.config import Config
+from app.object_models import load_object_model
 from app.paths import data_dir
-from app.tabletop import load_depth_frame, load_object_model, make_table_scene
+from app.tabletop import load_depth_frame, make_table_scene
 from facedb import FaceDB
 from hardware.dynamixel import DynamixelHead, JointConfig
 from hardware.fixed_head import FixedHead

@@ -11,10 +11,10 @@ from pathlib import Path
 
 from app.config import Config, apply
 from app.devices import build_detector, build_follow_settings, session_language
+from app.object_models import load_object_model
 from app.paths import data_dir
 from app.recording import Recording, read_recording
 from app.session import LockstepSession
-from app.tabletop import load_object_model
 from hardware.depth_protocol import DepthFrame
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import DeviceError, Frame, HeadPose, JointLimits

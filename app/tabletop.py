@@ -41,17 +41,3 @@ def make_table_scene(samples: int = 40_000, seed: int = 0) -> TableScene:
         for kind, i, x, y, yaw, rgb in TABLE_LAYOUT
     )
     return TableScene(objects)
-
-
-def load_object_model(path: str, data: Path, progress=None):
-    """The model at `path`; else the one `eva objects train` saved under the data directory;
-    else the built-in objects' model (trained on first use and cached)."""
-    from perception.object_classifier import load_model
-    from perception.procedural_objects import default_model
-
-    if path:
-        return load_model(path)
-    trained = data / "objects" / "model.skops"
-    if trained.is_file():
-        return load_model(trained)
-    return default_model(data, progress=progress)

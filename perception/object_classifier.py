@@ -9,8 +9,8 @@ lifts accuracy on object instances the forest never saw (64 fine bins let trees
 learn the noise of one mesh's views), as do training copies of each mesh
 stretched and squashed in height (`stretched_copies`). The trained
 model is stored with skops (no pickle: loading refuses any type that is not a
-plain scikit-learn/numpy one) together with its classes, the ESF and view
-settings and a hash of the meshes.
+plain scikit-learn/numpy one, app/object_models.py) together with its classes, the
+ESF and view settings and a hash of the meshes.
 """
 
 from __future__ import annotations
@@ -31,9 +31,6 @@ from perception.pointcloud import Cloud
 from perception.render_views import ViewSettings, render_views
 from perception.shape_features import shape_features
 
-FORMAT = "eva-object-model/3"  # /2: ESF and shape features; /3: pooled ESF, extra trees
-# the one type a fitted forest holds beyond skops's default trust (the trees' arrays)
-TRUSTED = ("sklearn.tree._tree.Tree",)
 # height factors of the stretched training copies of each mesh (see `stretched_copies`)
 STRETCHES = (0.7, 1.4)
 # bins per ESF histogram the forest sees (the descriptor's 64 summed in groups), and the
@@ -369,58 +366,3 @@ def train_model(
     data = describe_dataset(items + copies, views, settings, progress=progress)
     fitted = (classifier or ObjectClassifier()).fit(data.X, data.y)
     return ObjectModel(fitted, settings, views, dataset_hash(items))
-
-
-def save_model(model: ObjectModel, path: str | os.PathLike[str]) -> None:
-    """Write the model (skops format) atomically: a failed save keeps the old file."""
-    import skops.io
-
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    state = {
-        "format": FORMAT,
-        "forest": model.classifier.forest_,
-        "params": {
-            k: getattr(model.classifier, k)
-            for k in ("n_estimators", "max_features", "min_samples_leaf", "random_state")
-        },
-        "esf": asdict(model.esf),
-        "views": {
-            k: list(v) if isinstance(v, tuple) else v for k, v in asdict(model.views).items()
-        },
-        "training_hash": model.training_hash,
-    }
-    partial = path.with_name(path.name + ".partial")
-    skops.io.dump(state, partial)
-    os.replace(partial, path)
-
-
-def load_model(path: str | os.PathLike[str]) -> ObjectModel:
-    """Read a model saved by `save_model`, refusing files that would run foreign code."""
-    import skops.io
-
-    path = Path(path)
-    if not path.is_file():
-        raise ModelError(f"{path}: no such model file")
-    try:
-        untrusted = skops.io.get_untrusted_types(file=path)
-    except Exception as err:
-        raise ModelError(f"{path}: not an Eva object model ({type(err).__name__}: {err})") from err
-    foreign = [t for t in untrusted if t not in TRUSTED]
-    if foreign:
-        raise ModelError(f"{path}: model holds types that are not trusted: {', '.join(foreign)}")
-    state = skops.io.load(path, trusted=list(untrusted))
-    if not isinstance(state, dict) or not str(state.get("format", "")).startswith("eva-object"):
-        raise ModelError(f"{path}: not an Eva object model (format {FORMAT} expected)")
-    if state["format"] != FORMAT:
-        raise ModelError(
-            f"{path}: model format {state['format']} is from an older Eva ({FORMAT} expected);"
-            " train it again with `eva objects train`"
-        )
-    classifier = ObjectClassifier(**state["params"])
-    classifier.forest_ = state["forest"]
-    classifier.classes_ = classifier.forest_.classes_
-    views = {k: tuple(v) if isinstance(v, list) else v for k, v in state["views"].items()}
-    return ObjectModel(
-        classifier, EsfSettings(**state["esf"]), ViewSettings(**views), state["training_hash"]
-    )

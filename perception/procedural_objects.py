@@ -7,10 +7,8 @@ not one mesh. Sizes are real tabletop sizes in metres, standing on z = 0.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from dataclasses import asdict
-from pathlib import Path
 
 import numpy as np
 
@@ -140,41 +138,25 @@ def builtin_meshes(instances: int = 3) -> list[tuple[str, Mesh]]:
     return [(kind, make_object(kind, i)) for kind in CLASSES for i in range(instances)]
 
 
-def default_model(
-    data_dir: str | os.PathLike[str],
-    instances: int = 3,
-    views: int = 24,
-    progress: Callable[[str], None] | None = None,
-):
-    """The built-in classes' model, trained on first use and cached under `data_dir`.
-
-    A cached model is used only when it was trained from the same built-in meshes
-    and settings (its training hash says so); otherwise it is trained again.
-    """
+def builtin_training_hash(instances: int = 3, views: int = 24) -> str:
+    """What a model of the built-in meshes is trained from: it names a cached model's origin."""
     import hashlib
 
-    from perception.object_classifier import (
-        ModelError,
-        ObjectClassifier,
-        ObjectModel,
-        load_model,
-        save_model,
-        view_descriptors,
-    )
+    from perception.render_views import ViewSettings
+
+    spec = repr((VERSION, instances, asdict(ViewSettings(views=views)), asdict(EsfSettings())))
+    return hashlib.sha256(spec.encode()).hexdigest()
+
+
+def builtin_model(
+    instances: int = 3, views: int = 24, progress: Callable[[str], None] | None = None
+):
+    """The built-in classes' model: `views` rendered views of `instances` meshes per class."""
+    from perception.object_classifier import ObjectClassifier, ObjectModel, view_descriptors
     from perception.render_views import ViewSettings
 
     view_settings = ViewSettings(views=views)
     esf_settings = EsfSettings()
-    spec = repr((VERSION, instances, asdict(view_settings), asdict(esf_settings)))
-    training_hash = hashlib.sha256(spec.encode()).hexdigest()
-    path = Path(data_dir) / "objects" / "default.skops"
-    if path.is_file():
-        try:
-            model = load_model(path)
-            if model.training_hash == training_hash:
-                return model
-        except ModelError:
-            pass  # a damaged cache is simply rebuilt
     X, y = [], []
     for k, (label, mesh) in enumerate(builtin_meshes(instances)):
         if progress is not None:
@@ -184,6 +166,5 @@ def default_model(
         X.append(features)
         y += [label] * len(features)
     classifier = ObjectClassifier().fit(np.concatenate(X), np.array(y))
-    model = ObjectModel(classifier, esf_settings, view_settings, training_hash)
-    save_model(model, path)
-    return model
+    training_hash = builtin_training_hash(instances, views)
+    return ObjectModel(classifier, esf_settings, view_settings, training_hash)

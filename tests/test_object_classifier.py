@@ -1,6 +1,5 @@
 """The object classifier and the classify_object / find activities, on built-in meshes."""
 
-import pickle
 import threading
 from dataclasses import replace
 
@@ -16,17 +15,14 @@ from perception.meshes import Mesh, stable_poses
 from perception.object_classifier import (
     ESF_BINS,
     ESF_COLUMNS,
-    FORMAT,
     Descriptors,
     MeshItem,
     ModelError,
     ObjectClassifier,
     ObjectModel,
     describe_dataset,
-    load_model,
     mesh_dataset,
     pooled_esf,
-    save_model,
     stretched_copies,
     training_views,
     view_descriptors,
@@ -58,40 +54,6 @@ def test_unseen_instances_from_new_viewpoints_are_recognised(model):
         views = render_views(make_object(kind, 5), ViewSettings(views=3, seed=99))
         labels = [model.classify(v.points).label for v in views]
         assert labels.count(kind) >= 2, (kind, labels)
-
-
-def test_saved_model_loads_with_the_same_answers_and_settings(model, tmp_path):
-    save_model(model, tmp_path / "m.skops")
-    back = load_model(tmp_path / "m.skops")
-    assert back.classes == KINDS and back.training_hash == "test"
-    assert back.esf == model.esf and back.views == model.views
-    view = render_views(make_object("box", 3), ViewSettings(views=1, seed=4))[0]
-    assert back.classify(view.points) == model.classify(view.points)
-
-
-def test_a_pickle_is_never_loaded_as_a_model(tmp_path):
-    (tmp_path / "evil.skops").write_bytes(pickle.dumps({"format": "eva-object-model/1"}))
-    with pytest.raises(ModelError, match="evil.skops"):
-        load_model(tmp_path / "evil.skops")
-
-
-def test_failed_save_keeps_the_previous_model(model, tmp_path):
-    path = tmp_path / "m.skops"
-    save_model(model, path)
-    before = path.read_bytes()
-    broken = ObjectModel(ObjectClassifier(), model.esf, model.views, "x")  # never fitted
-    with pytest.raises(AttributeError):
-        save_model(broken, path)
-    assert path.read_bytes() == before
-
-
-def test_a_model_of_an_older_format_asks_to_be_trained_again(tmp_path):
-    import skops.io
-
-    skops.io.dump({"format": "eva-object-model/1", "forest": None}, tmp_path / "old.skops")
-    with pytest.raises(ModelError, match="old.skops.*train it again"):
-        load_model(tmp_path / "old.skops")
-    assert FORMAT != "eva-object-model/1"
 
 
 def spoon_points(seed: int = 0) -> np.ndarray:
@@ -392,17 +354,3 @@ def test_find_scans_and_points_the_head_at_the_object():
     looked = {round(pan) for pan in seen}
     assert {0, 35} <= looked and -40 not in looked
     assert find.sentence(answer).rstrip(".") == "Here is the bottle"
-
-
-def test_default_model_is_trained_once_then_loaded_from_the_data_dir(tmp_path):
-    from perception.procedural_objects import CLASSES, default_model
-
-    trained = []
-    first = default_model(tmp_path, instances=1, views=1, progress=trained.append)
-    assert first.classes == tuple(sorted(CLASSES)) and len(trained) == len(CLASSES)
-    again = default_model(tmp_path, instances=1, views=1, progress=trained.append)
-    assert len(trained) == len(CLASSES)  # nothing re-rendered: the cache was used
-    assert again.training_hash == first.training_hash
-    (tmp_path / "objects" / "default.skops").write_bytes(b"garbage")
-    rebuilt = default_model(tmp_path, instances=1, views=1, progress=trained.append)
-    assert len(trained) == 2 * len(CLASSES) and rebuilt.classes == first.classes

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 
 from app.cli import Commands, add_common
+from app.object_models import load_object_model, save_model
 from app.paths import data_dir
-from app.tabletop import load_object_model
 from hardware.depth_protocol import DepthFrame
 from perception.esf import EsfSettings, esf
 from perception.object_classifier import (
@@ -25,7 +25,6 @@ from perception.object_classifier import (
     ObjectModel,
     describe_dataset,
     mesh_dataset,
-    save_model,
     stretched_copies,
     train_model,
 )
