@@ -63,9 +63,10 @@ LLR_SCALE = 24.2
 PHONE_MISMATCH_COST = 50.0  # llr units per unit of phone mismatch
 CONFIDENCE_THRESHOLD = 0.5  # at or above: act on the command
 GARBAGE_WEIGHT = 0.1  # prior of a lone word of the grammar against a whole command
-# Below: no command was said ("" rather than "please say that again"). On the tuning set a
-# third of the non-commands fall below it and 1 of 164 commands heard right.
-REJECT_BELOW = 0.3
+# Below: nothing of the grammar was said (a beep, a knock): "" and no answer, rather than
+# "please say that again". On the tuning set 15 of 192 non-commands fall below it and none
+# of the commands heard right.
+REJECT_BELOW = 0.05
 
 _FILLERS = {"<sil>", "<s>", "</s>", "(NULL)", "[NOISE]", "SIL", "+NSN+", "+SPN+"}
 
