@@ -15,6 +15,11 @@ def tone(seconds, rate=16000):
     return (8000 * np.sin(2 * np.pi * 440 * t)).astype(np.int16)
 
 
+def noise_burst(seconds, rate=16000):
+    rng = np.random.default_rng(0)
+    return rng.normal(0, 3000, int(seconds * rate)).astype(np.int16)
+
+
 @pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng is not installed")
 def test_spoken_wavs_drive_a_simulated_session(tmp_path):
     import json
@@ -23,12 +28,12 @@ def test_spoken_wavs_drive_a_simulated_session(tmp_path):
     wavs = []
     for i, words in enumerate(["follow me", None, "goodbye"]):
         path = tmp_path / f"{i}.wav"
-        if words is None:  # a beep between the commands: no words at all, so no answer
+        if words is None:  # a burst of noise between the commands: no words, so no answer
             with wave.open(str(path), "wb") as w:
                 w.setnchannels(1)
                 w.setsampwidth(2)
                 w.setframerate(16000)
-                w.writeframes(tone(0.6).tobytes())
+                w.writeframes(noise_burst(0.6).tobytes())
         else:
             subprocess.run(["espeak-ng", "-w", str(path), words], check=True)
         wavs += ["--wav", str(path)]
