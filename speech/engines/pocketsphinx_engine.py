@@ -120,9 +120,13 @@ def garbage_words(language: CommandLanguage) -> list[str]:
     other command. Open slots' placeholders are left out: the list of names a new person may
     have is no part of what Eva says or hears every day.
     """
-    words = {w for phrase in language.phrases() for w in phrase.split()}
+    phrases = language.phrases()
+    words = {w for phrase in phrases for w in phrase.split() if not w.startswith("<")}
     words |= set(language.around_words())
-    return sorted(w for w in words if not w.startswith("<") and language.parse(w) is None)
+    # Only a one-word phrase can be a command alone; parse says whether it is (not without
+    # the wake word, when one is required). Parsing every word made set_language 2x slower.
+    alone = {p for p in phrases if " " not in p}
+    return sorted(w for w in words if w not in alone or language.parse(w) is None)
 
 
 class PocketsphinxRecognizer:
