@@ -23,7 +23,6 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from sklearn.ensemble import ExtraTreesClassifier
 
 from perception.esf import BINS, EsfSettings, esf
 from perception.meshes import Mesh, MeshError, load_mesh, mesh_files, stable_poses
@@ -305,6 +304,8 @@ class ObjectClassifier:
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> ObjectClassifier:
         X = np.asarray(X, dtype=np.float64)
+        from sklearn.ensemble import ExtraTreesClassifier  # a second to import: only to train
+
         labels = np.asarray(y)
         if len(np.unique(labels)) < 2:
             raise ModelError("training needs at least two classes")

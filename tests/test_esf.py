@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from perception import esf as esf_module
+from perception import esf_kernels
 from perception.esf import LENGTH, EsfSettings, esf
 
 
@@ -43,7 +44,7 @@ def test_compiled_line_walk_matches_pcl_loop_exactly():
     ends[135:150] = starts[135:150] + [1, 3, -3]
     ends[100:150] = np.clip(ends[100:150], 0, 63)
     flat = occupied.astype(np.uint8).ravel()
-    walked = [esf_module._lci(flat, s, e) for s, e in zip(starts, ends, strict=True)]
+    walked = [esf_kernels._lci(flat, s, e) for s, e in zip(starts, ends, strict=True)]
     expected = [pcl_lci(occupied, s, e) for s, e in zip(starts, ends, strict=True)]
     assert walked == expected
 
@@ -52,7 +53,7 @@ def test_angle_bins_from_the_table_are_pcls_rounded_arccos():
     cosines = np.concatenate([np.random.default_rng(4).random(20000), [0.0, 1.0]])
     expected = np.floor(np.arccos(cosines) * (63 / (np.pi / 2)) + 0.5).astype(int)
     # the kernel takes twice the dot product and the product of the side lengths
-    binned = [esf_module._angle_bin(2 * c * 3.0, 3.0) for c in cosines]
+    binned = [esf_kernels._angle_bin(2 * c * 3.0, 3.0) for c in cosines]
     np.testing.assert_array_equal(binned, expected)
 
 
