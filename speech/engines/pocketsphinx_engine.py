@@ -62,7 +62,9 @@ LLR_CENTER = -40.0
 LLR_SCALE = 24.2
 PHONE_MISMATCH_COST = 50.0  # llr units per unit of phone mismatch
 CONFIDENCE_THRESHOLD = 0.5  # at or above: act on the command
-GARBAGE_WEIGHT = 0.1  # prior of a lone word of the grammar against a whole command
+# Prior of a lone word of the grammar against a whole command; 0.1, 0.3 and 1 kept 0.89-0.90
+# of the tuning set's commands at 1.6 % false.
+GARBAGE_WEIGHT = 0.1
 # Below: nothing of the grammar was said (a beep, a knock): "" and no answer, rather than
 # "please say that again". On the tuning set 15 of 192 non-commands fall below it and none
 # of the commands heard right.
