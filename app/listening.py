@@ -2,9 +2,11 @@
 recognises each utterance and hands its words to the chart when they were heard; or a
 script is said aloud by espeak-ng into the recogniser at its times (`SpokenScript`).
 
-Words the recogniser was not sure of are handed on as "" (no command), so the chart
-asks again instead of acting on a guess. Either schedule takes `listen_for(language)`
-from the session whenever the words allowed change (the chart's state, a new name).
+Words the recogniser was not sure of, or that are no command, are handed on as "", so the
+chart asks again instead of acting on a guess; a sound with no words of the grammar at all
+(the recogniser's "": a knock, a burst of noise) is not handed on, so it gets no answer.
+Either schedule takes `listen_for(language)` from the session whenever the words allowed
+change (the chart's state, a new name).
 """
 
 from __future__ import annotations

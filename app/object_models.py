@@ -101,7 +101,9 @@ def default_model(
     return model
 
 
-def load_object_model(path: str, data: Path, progress=None) -> ObjectModel:
+def load_object_model(
+    path: str, data: Path, progress: Callable[[str], None] | None = None
+) -> ObjectModel:
     """The model at `path`; else the one `eva objects train` saved under the data directory;
     else the built-in objects' model (trained on first use and cached)."""
     if path:

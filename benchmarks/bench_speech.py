@@ -2,10 +2,10 @@
 
 Runs a recogniser over the shared synthetic and real manifests and over the tuning set
 (`speech_devset.py`, built on first use) and prints each figure with its target and the
-issue's baseline. `--tune` fits pocketsphinx's confidence curve on the tuning set only (a
-logistic regression of "the intent is right" on llr and phone mismatch) and prints how
-accuracy and false commands trade along it: that fit and table, never the shared sets, are
-where `LLR_SCALE`, `PHONE_MISMATCH_COST` and `LLR_CENTER` came from. Usage:
+issue's baseline. `--tune` chooses pocketsphinx's confidence curve on the tuning set only
+(mismatch cost and centre: the most commands right at <= 2 % false; scale: a logistic fit)
+and prints how accuracy and false commands trade along it: that choice, never the shared
+sets, is where `PHONE_MISMATCH_COST`, `LLR_CENTER` and `LLR_SCALE` came from. Usage:
 
     python benchmarks/bench_speech.py [--engine pocketsphinx] [--step N]
         [--set dev|synthetic|real] [--adaptation espeak|none] [--tune]
@@ -98,9 +98,12 @@ def tune(recognizer, manifest: Path, step: int) -> None:
         passed = llr - cost * mismatch >= centre
         return (right & passed).sum() / commands, (false & passed).sum() / max(1, others)
 
-    grid = [(c, z) for c in range(0, 101, 5) for z in range(-80, 21)]
-    allowed = [(along(c, z)[0], c, z) for c, z in grid if along(c, z)[1] <= 0.02]
-    _, cost, centre = max(allowed, key=lambda a: (a[0], -a[1]))
+    grid = [(c, z, *along(c, z)) for c in range(0, 101, 5) for z in range(-80, 21)]
+    # most commands right; among equals the lowest cost, then the lowest centre
+    _, _, cost, centre = max(
+        ((hits, -c, c, z) for c, z, hits, false_share in grid if false_share <= 0.02),
+        key=lambda a: a[:2],
+    )
     evidence = (llr - cost * mismatch)[:, None]
     scale = 1.0 / LogisticRegression(C=10.0).fit(evidence, right).coef_[0, 0]
     print(f"tuning on {manifest} ({len(rows)} utterances, {len(records)} heard as some phrase):")

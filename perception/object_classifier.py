@@ -303,9 +303,9 @@ class ObjectClassifier:
         self.n_jobs = n_jobs
 
     def fit(self, X: np.ndarray, y: np.ndarray) -> ObjectClassifier:
-        X = np.asarray(X, dtype=np.float64)
         from sklearn.ensemble import ExtraTreesClassifier  # a second to import: only to train
 
+        X = np.asarray(X, dtype=np.float64)
         labels = np.asarray(y)
         if len(np.unique(labels)) < 2:
             raise ModelError("training needs at least two classes")

@@ -84,7 +84,8 @@ def evaluate(
 
     rtf is decoder CPU time over audio time (one core, whatever else runs on the machine);
     latency is wall time from the last audio chunk fed to the utterance being ready.
-    `threshold` None takes the recogniser's own `threshold` (its tuned confidence), else 0.
+    `threshold` None: the recogniser's own `threshold` (its tuned confidence), or 0 if it has
+    none.
     """
     if threshold is None:
         threshold = getattr(recognizer, "threshold", 0.0)

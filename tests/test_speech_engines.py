@@ -29,7 +29,7 @@ needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="no 
 
 @pytest.fixture(scope="module")
 def sphinx():
-    engine = PocketsphinxRecognizer(english(["Anna"]))
+    engine = PocketsphinxRecognizer(english(["Anna"]), adaptation="espeak")  # espeak speech
     engine.open()
     return engine
 
@@ -100,7 +100,7 @@ def test_unknown_or_missing_adaptation_is_a_clear_error(monkeypatch, tmp_path):
         PocketsphinxRecognizer(english(), adaptation="klingon").open()
     monkeypatch.setitem(ADAPTATIONS, "espeak", str(tmp_path / "gone"))
     with pytest.raises(EngineError, match="espeak adaptation .* is missing"):
-        PocketsphinxRecognizer(english()).open()
+        PocketsphinxRecognizer(english(), adaptation="espeak").open()
 
 
 def test_pocketsphinx_speaks_english_only():
@@ -173,4 +173,5 @@ def test_evaluate_applies_the_recognisers_own_threshold(sphinx, tmp_path):
     (tmp_path / "manifest.csv").write_text("\n".join(rows) + "\n")
     scores = evaluate(tmp_path / "manifest.csv", sphinx, english(["Anna"]))
     assert (scores.commands, scores.intent_accuracy, scores.false_commands) == (1, 1.0, 0)
+    assert scores.heard_right == 1 and scores.non_commands == 1
     assert 0 < scores.rtf < 1

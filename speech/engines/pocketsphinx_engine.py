@@ -148,7 +148,7 @@ class PocketsphinxRecognizer:
     def __init__(
         self,
         language: CommandLanguage | None = None,
-        adaptation: str | None = "espeak",
+        adaptation: str | None = None,
         threshold: float = CONFIDENCE_THRESHOLD,
         reject_below: float = REJECT_BELOW,
         llr_center: float = LLR_CENTER,
