@@ -128,8 +128,17 @@ class CaptureThread:
                 self._stop.wait(max(next_t - time.monotonic(), 0.0))
 
 
-def measure_pipeline(seconds: float = 60.0, fps: float = 30.0, seed: int = 0) -> dict:
-    """Follow the walking person of the simulated world in real time; the issue's figures."""
+def measure_pipeline(
+    seconds: float = 60.0,
+    fps: float = 30.0,
+    seed: int = 0,
+    alongside: Callable[[threading.Event], dict] | None = None,
+) -> dict:
+    """Follow the walking person of the simulated world in real time; the issue's figures.
+
+    `alongside`, if given, runs in a thread of its own while the loop is measured (e.g.
+    speech decoding) until the event it is handed is set; its figures join the result.
+    """
     from hardware.sim import SimulatedCamera, walk_scenario
     from perception.face_detector import FaceDetector
     from states.follow_face import FollowFace, FollowSettings
@@ -163,12 +172,22 @@ def measure_pipeline(seconds: float = 60.0, fps: float = 30.0, seed: int = 0) ->
     activity.start()
     capture = CaptureThread(read, feed, meter, period_s=1.0 / fps)
     capture.start()
+    other: dict = {}
+    done = threading.Event()
+    worker = None
+    if alongside is not None:
+        worker = threading.Thread(target=lambda: other.update(alongside(done)), daemon=True)
+        worker.start()
     time.sleep(seconds)
     capture.stop()
     stats = meter.stats()
+    done.set()
     cancelled.set()
     activity.join(timeout=2.0)
+    if worker is not None:
+        worker.join(timeout=10.0)
     figures = stats.as_dict()
+    figures.update(other)
     figures["naive_ms_per_frame"] = round(naive_ms_per_frame(camera), 2)
     return figures
 

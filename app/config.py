@@ -107,8 +107,10 @@ class ObjectsConfig:
 class SpeechConfig:
     language: str = "en"  # of the commands and of Eva's answers: "en" or "de"
     wake_word: bool = False  # true: only commands that begin with "Eva" count
-    engine: str = "auto"  # "auto" (vosk when a model is there, else pocketsphinx), "vosk", ...
+    # "auto": vosk when a vosk model is there, else Whisper, else pocketsphinx; or one by name
+    engine: str = "auto"
     vosk_model: str = ""  # a vosk model folder; empty: $VOSK_MODEL_PATH
+    whisper_model: str = ""  # a CTranslate2 Whisper folder; empty: the bundled tiny.en
     confidence_threshold: float = 0.5  # below it Eva asks again instead of acting
     # pocketsphinx's acoustic model as shipped ("none", for people) or adapted to espeak-ng
     adaptation: str = "none"
@@ -143,7 +145,7 @@ CHOICES = {
     ("head", "tilt_direction"): (1, -1),
     ("follow", "tracker"): ("kalman", "lk", "particle"),
     ("faces", "method"): ("eigen", "fisher", "lbph"),
-    ("speech", "engine"): ("auto", "vosk", "pocketsphinx"),
+    ("speech", "engine"): ("auto", "whisper", "vosk", "pocketsphinx"),
     ("speech", "language"): ("en", "de"),
     ("speech", "adaptation"): ("none", "espeak"),
     ("speaker", "kind"): ("auto", "espeak", "transcript"),

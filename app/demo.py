@@ -51,8 +51,11 @@ def spoken_schedule(config: Config) -> SpokenScript | None:
     s = config.speech
     language = session_language(config)
     try:
-        # The script is said by espeak-ng: pocketsphinx listens with its espeak adaptation.
-        recognizer = make_recognizer(s.engine, language, s.vosk_model or None, "espeak")
+        # The script is said by espeak-ng: pocketsphinx, where it is the engine, listens with
+        # its espeak adaptation; Whisper (the default) hears it as it hears people.
+        recognizer = make_recognizer(
+            s.engine, language, s.vosk_model or None, "espeak", s.whisper_model or None, s.language
+        )
     except EngineError as err:
         print(f"demo: no recogniser ({err}); the script goes in as text", file=sys.stderr)
         return None

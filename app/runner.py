@@ -113,7 +113,9 @@ def _spoken(config: Config, options: RunOptions, robot, language: CommandLanguag
     from speech.engines import make_recognizer
 
     s = config.speech
-    recognizer = make_recognizer(s.engine, language, s.vosk_model or None, s.adaptation)
+    recognizer = make_recognizer(
+        s.engine, language, s.vosk_model or None, s.adaptation, s.whisper_model or None, s.language
+    )
     microphone = None
     if options.wavs:
         stream = wav_stream(options.wavs)

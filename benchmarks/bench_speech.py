@@ -1,14 +1,18 @@
-"""Speech benchmark: intent accuracy, false commands, real-time factor and latency (issue 6).
+"""Speech benchmark: intent accuracy, false commands, real-time factor and latency (issues 6, 12).
 
-Runs a recogniser over the shared synthetic and real manifests and over the tuning set
-(`speech_devset.py`, built on first use) and prints each figure with its target and the
-issue's baseline. `--tune` chooses pocketsphinx's confidence curve on the tuning set only
-(mismatch cost and centre: the most commands right at <= 2 % false; scale: a logistic fit)
-and prints how accuracy and false commands trade along it: that choice, never the shared
-sets, is where `PHONE_MISMATCH_COST`, `LLR_CENTER` and `LLR_SCALE` came from. Usage:
+Runs each engine, as shipped (default configuration, no adaptation to the test voices), over
+the tuning set (`speech_devset.py`, built on first use) and the shared synthetic and real
+manifests, side by side in one run, and prints each figure with its target. The real set is
+also reported in two halves split by speaker (A, B). `--tune-whisper` chooses Whisper's
+`SNAP_DISTANCE` and `CONFIDENCE_THRESHOLD` on the tuning set and half A of the real set:
+the most commands right at <= 1 % false commands on each. `--tune` chooses pocketsphinx's
+confidence curve on the tuning set only (mismatch cost and centre: the most commands right
+at <= 2 % false; scale: a logistic fit) and prints how accuracy and false commands trade
+along it: that choice, never the shared sets, is where `PHONE_MISMATCH_COST`, `LLR_CENTER`
+and `LLR_SCALE` came from. Usage:
 
-    python benchmarks/bench_speech.py [--engine pocketsphinx] [--step N]
-        [--set dev|synthetic|real] [--adaptation espeak|none] [--tune]
+    python benchmarks/bench_speech.py [--engine whisper --engine pocketsphinx] [--step N]
+        [--set dev|synthetic|real] [--adaptation none|espeak] [--tune] [--tune-whisper]
 
 `--step N` scores every N-th file only (quicker, less exact). rtf is decoder CPU time per
 second of audio (one core); latency is wall time from the last audio chunk to the result,
@@ -28,19 +32,19 @@ import numpy as np
 
 from speech.audio import chunks, read_wav
 from speech.commands import english
-from speech.engines import make_recognizer
+from speech.engines import make_recognizer, understand
 from speech.evaluate import evaluate, read_manifest, same_intent
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from speech_devset import DEFAULT_OUT, build  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "speech"
-TARGETS = {
-    "dev": {"intent_accuracy": 0.95, "false_share": 0.02},
-    "synthetic": {"intent_accuracy": 0.95, "false_share": 0.02},
-    "real": {"intent_accuracy": 0.90, "false_share": 0.02},
+TARGETS = {  # issue 12's targets
+    "dev": {"intent_accuracy": 0.97, "false_share": 0.01},
+    "synthetic": {"intent_accuracy": 0.97, "false_share": 0.01},
+    "real": {"intent_accuracy": 0.95, "false_share": 0.01},
 }
-BASELINE = "pocketsphinx JSGF of the command phrases: 63.5 % of commands right, 85 % false"
+RTF_TARGET, LATENCY_TARGET_MS = 0.3, 300
 
 
 def subset(manifest: Path, step: int, folder: Path) -> Path:
@@ -114,64 +118,158 @@ def tune(recognizer, manifest: Path, step: int) -> None:
         print(f"  {threshold:24}  {hits:15.3f}  {false_share:11.3f}")
 
 
+def speaker_halves(manifest: Path, folder: Path) -> list[tuple[str, Path]]:
+    """The real set in two halves by speaker (alternate speakers in sorted order: A, B)."""
+    rows = list(csv.DictReader(manifest.open(encoding="utf-8")))
+    speakers = sorted({row.get("speaker", "") for row in rows})
+    halves = []
+    for name, parity in (("A", 0), ("B", 1)):
+        keep = {sp for i, sp in enumerate(speakers) if i % 2 == parity}
+        out = folder / f"real_{name}.csv"
+        with out.open("w", encoding="utf-8", newline="") as file:
+            writer = csv.DictWriter(file, ["file", "transcript"], extrasaction="ignore")
+            writer.writeheader()
+            for row in rows:
+                if row.get("speaker", "") in keep:
+                    writer.writerow(
+                        {
+                            "file": str(manifest.parent / row["file"]),
+                            "transcript": row["transcript"],
+                        }
+                    )
+        halves.append((f"real {name}", out))
+    return halves
+
+
+def tune_whisper(recognizer, step: int) -> None:
+    """Choose Whisper's snap distance and confidence threshold on data of our own: the
+    tuning set and half A of the real set (by speaker). The most commands right (the two
+    accuracies added) with <= 1 % false commands on each; half B is never looked at."""
+    from speech.engines import nbest
+
+    language = english()
+    sets = {"dev": manifest_of("dev")}
+    folder = Path(tempfile.mkdtemp())
+    real = manifest_of("real")
+    if real.is_file():
+        sets["real A"] = speaker_halves(real, folder)[0][1]
+    decoded = {}
+    for name, manifest in sets.items():
+        decoded[name] = []
+        for file, transcript in read_manifest(manifest)[::step]:
+            recognizer.decode(chunks(read_wav(file)))
+            hypotheses = recognizer.last_.get("hypotheses", [])
+            decoded[name].append((language.parse(transcript), hypotheses))
+    grid = []
+    for snap in (0.0, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35):
+        recognizer._interpreter = nbest.Interpreter(language, snap)
+        for threshold in (0.3, 0.4, 0.5, 0.6, 0.7):
+            figures = []
+            for rows in decoded.values():
+                commands = sum(expected is not None for expected, _ in rows)
+                right = false = 0
+                for expected, hypotheses in rows:
+                    heard = recognizer._decide(hypotheses, 0.0)
+                    got = understand(heard, language, threshold)
+                    right += expected is not None and same_intent(got, expected)
+                    false += expected is None and got is not None
+                figures += [right / max(1, commands), false / max(1, len(rows) - commands)]
+            grid.append((snap, threshold, *figures))
+    print(f"tuning Whisper on {', '.join(f'{k} ({len(v)})' for k, v in decoded.items())}:")
+    print("  snap  threshold  " + "  ".join(f"{k} right  {k} false" for k in decoded))
+    for snap, threshold, *figures in grid:
+        print(f"  {snap:4}  {threshold:9}  " + "  ".join(f"{f:7.3f}" for f in figures))
+    allowed = [g for g in grid if all(f <= 0.01 for f in g[3::2])]
+    # the most right; among equals the strictest snap, then the threshold nearest 0.5
+    best = max(allowed, key=lambda g: (round(sum(g[2::2]), 6), -g[0], -abs(g[1] - 0.5)))
+    print(f"  chosen: SNAP_DISTANCE {best[0]}  CONFIDENCE_THRESHOLD {best[1]}")
+
+
+def report(name: str, manifest: Path, recognizer, engine: str, step: int) -> None:
+    language = english()
+    with tempfile.TemporaryDirectory() as folder:
+        scores = evaluate(subset(manifest, step, Path(folder)), recognizer, language)
+    target = TARGETS[name.split()[0]]
+    false_share = scores.false_commands / max(1, scores.non_commands)
+    print(f"{name} ({scores.utterances} utterances, every {step}th, {engine}):")
+    wanted = target["intent_accuracy"]
+    print(
+        f"  intent_accuracy {scores.intent_accuracy:.3f} of {scores.commands} commands"
+        f"  target >= {wanted}  ratio {scores.intent_accuracy / wanted:.2f}"
+    )
+    print(
+        f"  heard right, sure or unsure {scores.heard_right}/{scores.commands}"
+        " (the most a lower threshold could accept)"
+    )
+    print(
+        f"  false_commands  {scores.false_commands}/{scores.non_commands} = {false_share:.3f}"
+        f"  target <= {target['false_share']}"
+    )
+    print(
+        f"  rtf             {scores.rtf:.3f}  target <= {RTF_TARGET}"
+        f"  ratio {scores.rtf / RTF_TARGET:.2f}"
+    )
+    print(f"  latency_ms_p95  {scores.latency_ms_p95:.0f}  target <= {LATENCY_TARGET_MS}")
+    for error in scores.errors[:15]:
+        print(f"    {error}")
+    sys.stdout.flush()
+
+
+def open_engine(engine: str, adaptation: str):
+    """The engine as shipped; pocketsphinx also prints set_language's time."""
+    language = english()
+    if engine != "pocketsphinx":
+        started = time.perf_counter()
+        recognizer = make_recognizer(engine, language)
+        print(f"{engine}: opened in {time.perf_counter() - started:.1f} s")
+        return recognizer
+    from speech.engines.pocketsphinx_engine import PocketsphinxRecognizer
+
+    # No utterance blanked for being unsure: the scores (at the threshold, above it) stay
+    # the same, and "heard right, sure or unsure" counts every command the grammar got.
+    recognizer = PocketsphinxRecognizer(
+        language, adaptation=None if adaptation == "none" else adaptation, reject_below=0.0
+    )
+    recognizer.open()
+    took = []
+    for names in (["Anna"], ["Anna", "Robert"], []):
+        started = time.perf_counter()
+        recognizer.set_language(english(names))
+        took.append(time.perf_counter() - started)
+    recognizer.set_language(language)
+    print(
+        f"pocketsphinx ({adaptation}): set_language {1000 * np.median(took):.0f} ms (median of 3)"
+    )
+    return recognizer
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--engine", default="pocketsphinx")
+    parser.add_argument("--engine", action="append", help="default: whisper and pocketsphinx")
     parser.add_argument("--step", type=int, default=1)
     parser.add_argument("--set", choices=("dev", "synthetic", "real"), action="append")
-    parser.add_argument("--adaptation", default="espeak", help='"none" for the model as shipped')
-    parser.add_argument("--tune", action="store_true")
+    parser.add_argument("--adaptation", default="none", help='pocketsphinx: "none" as shipped')
+    parser.add_argument("--tune", action="store_true", help="pocketsphinx's confidence curve")
+    parser.add_argument("--tune-whisper", action="store_true")
     args = parser.parse_args(argv)
-    language = english()
-    if args.engine == "pocketsphinx":
-        from speech.engines.pocketsphinx_engine import PocketsphinxRecognizer
-
-        adaptation = None if args.adaptation == "none" else args.adaptation
-        # No utterance blanked for being unsure: the scores (at the threshold, above it) stay
-        # the same, and "heard right, sure or unsure" counts every command the grammar got.
-        recognizer = PocketsphinxRecognizer(language, adaptation=adaptation, reject_below=0.0)
-        recognizer.open()
-        took = []
-        for names in (["Anna"], ["Anna", "Robert"], []):
-            started = time.perf_counter()
-            recognizer.set_language(english(names))
-            took.append(time.perf_counter() - started)
-        recognizer.set_language(language)
-        print(f"set_language: {1000 * np.median(took):.0f} ms (median of 3)")
-        if args.tune:
-            tune(recognizer, manifest_of("dev"), args.step)
-            return 0
-    else:
-        recognizer = make_recognizer(args.engine, language)
-    for name in args.set or ("dev", "synthetic", "real"):
-        manifest = manifest_of(name)
-        if not manifest.is_file():
-            print(f"{name}: skipped, {manifest} is missing")
-            continue
-        with tempfile.TemporaryDirectory() as folder:
-            scores = evaluate(subset(manifest, args.step, Path(folder)), recognizer, language)
-        target = TARGETS[name]
-        false_share = scores.false_commands / max(1, scores.non_commands)
-        print(f"{name} ({scores.utterances} utterances, every {args.step}th, {args.engine}):")
-        wanted = target["intent_accuracy"]
-        print(
-            f"  intent_accuracy {scores.intent_accuracy:.3f} of {scores.commands} commands"
-            f"  target >= {wanted}  ratio {scores.intent_accuracy / wanted:.2f}"
-        )
-        print(
-            f"  heard right, sure or unsure {scores.heard_right}/{scores.commands}"
-            " (the most a lower threshold could accept)"
-        )
-        print(
-            f"  false_commands  {scores.false_commands}/{scores.non_commands} = {false_share:.3f}"
-            f"  target <= {target['false_share']}"
-        )
-        print(f"  rtf             {scores.rtf:.3f}  target <= 0.2  ratio {scores.rtf / 0.2:.2f}")
-        print(f"  latency_ms_p95  {scores.latency_ms_p95:.0f}  target <= 300")
-        print(f"  baseline: {BASELINE}")
-        for error in scores.errors[:15]:
-            print(f"    {error}")
-        sys.stdout.flush()
+    if args.tune:
+        tune(open_engine("pocketsphinx", args.adaptation), manifest_of("dev"), args.step)
+        return 0
+    if args.tune_whisper:
+        tune_whisper(open_engine("whisper", "none"), args.step)
+        return 0
+    for engine in args.engine or ("whisper", "pocketsphinx"):
+        recognizer = open_engine(engine, args.adaptation)
+        for name in args.set or ("dev", "synthetic", "real"):
+            manifest = manifest_of(name)
+            if not manifest.is_file():
+                print(f"{name}: skipped, {manifest} is missing")
+                continue
+            report(name, manifest, recognizer, engine, args.step)
+            if name == "real" and args.step == 1:
+                with tempfile.TemporaryDirectory() as folder:
+                    for half, path in speaker_halves(manifest, Path(folder)):
+                        report(half, path, recognizer, engine, 1)
     return 0
 
 

@@ -51,13 +51,11 @@ def test_understand_rejects_unsure_and_unknown_text():
     assert understand(Utterance("apple", 1.0), language) is None
 
 
-def test_unknown_engine_and_auto_without_vosk_model(monkeypatch, caplog):
+def test_unknown_engine_and_pocketsphinx_by_name(monkeypatch):
     with pytest.raises(ValueError, match="unknown speech engine 'julius'"):
         make_recognizer("julius", english())
     monkeypatch.delenv("VOSK_MODEL_PATH", raising=False)
-    with caplog.at_level(logging.INFO):
-        engine = make_recognizer("auto", english())
-    assert engine.name == "pocketsphinx" and "speech engine: pocketsphinx" in caplog.text
+    assert make_recognizer("pocketsphinx", english()).name == "pocketsphinx"
 
 
 def test_grammar_searches_the_commands_or_one_of_their_words_alone(sphinx):

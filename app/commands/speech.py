@@ -41,9 +41,14 @@ def register(cli: Commands) -> None:
 
 
 def _engine_flags(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--engine", choices=("auto", "vosk", "pocketsphinx"), default="auto")
+    parser.add_argument(
+        "--engine", choices=("auto", "whisper", "vosk", "pocketsphinx"), default="auto"
+    )
     parser.add_argument("--language", choices=LANGUAGES, default="en")
     parser.add_argument("--vosk-model", metavar="DIR", help="vosk model folder")
+    parser.add_argument(
+        "--whisper-model", metavar="DIR", help="CTranslate2 Whisper folder (default: tiny.en)"
+    )
     parser.add_argument(
         "--threshold", type=float, help="minimum confidence (default: the engine's own)"
     )
@@ -60,7 +65,14 @@ def _recognizer(args: argparse.Namespace):
 
     language = command_language(args.language)
     try:
-        recognizer = make_recognizer(args.engine, language, args.vosk_model, args.adaptation)
+        recognizer = make_recognizer(
+            args.engine,
+            language,
+            args.vosk_model,
+            args.adaptation,
+            args.whisper_model,
+            args.language,
+        )
     except EngineError as error:
         print(f"eva: {error}", file=sys.stderr)
         return language, None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 from app.cli import Commands, add_common
@@ -30,6 +31,14 @@ def register(cli: Commands) -> None:
     pipeline = cli.bench.add_parser("pipeline", help="the follow loop at 30 Hz in real time")
     pipeline.add_argument("--seconds", type=float, default=60.0, help="length of the run (60)")
     pipeline.add_argument("--json", metavar="OUT", help="write the figures as JSON")
+    pipeline.add_argument(
+        "--speech",
+        action="store_true",
+        help="run again with a spoken command decoded (Whisper) every 2 s alongside",
+    )
+    pipeline.add_argument(
+        "--speech-wav", metavar="FILE", help="the command to decode (default: espeak-ng's)"
+    )
     add_common(pipeline)
     pipeline.set_defaults(handler=_bench_pipeline)
 
@@ -56,6 +65,16 @@ def _bench_pipeline(args: argparse.Namespace) -> int:
     if args.seconds <= 0:
         raise ValueError(f"--seconds must be > 0, got {args.seconds}")
     figures = measure_pipeline(seconds=args.seconds)
+    if args.speech:
+        from app.speech_load import DecodeEvery, command_audio
+        from speech.engines import EngineError
+
+        try:
+            load = DecodeEvery(command_audio(args.speech_wav), every_s=2.0)
+        except EngineError as error:
+            print(f"eva: {error}", file=sys.stderr)
+            return 2
+        figures = {"alone": figures, "with_speech": measure_pipeline(args.seconds, alongside=load)}
     print(json.dumps(figures, indent=2))
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")

@@ -1,8 +1,10 @@
 """Speech recognisers behind one protocol, chosen by name, and the loop that listens with one.
 
-`make_recognizer("auto", language)` picks vosk when a model is configured or in
-$VOSK_MODEL_PATH, else pocketsphinx, and logs which one runs. `listen` cuts a stream of
-audio chunks into utterances (see `speech.audio.Endpointer`) and decodes each.
+`make_recognizer("auto", language)` picks vosk when a vosk model is configured or in
+$VOSK_MODEL_PATH; else Whisper (the bundled tiny.en for English, a configured multilingual
+model for other languages); else, where Whisper cannot load, pocketsphinx, saying why. It
+logs which one runs. `listen` cuts a stream of audio chunks into utterances (see
+`speech.audio.Endpointer`) and decodes each.
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from speech.utterance import Utterance
 
 log = logging.getLogger(__name__)
 
-ENGINES = ("auto", "vosk", "pocketsphinx")
+ENGINES = ("auto", "whisper", "vosk", "pocketsphinx")
 
 
 def make_recognizer(
@@ -29,27 +31,44 @@ def make_recognizer(
     language: CommandLanguage,
     vosk_model: str | os.PathLike[str] | None = None,
     adaptation: str = "none",
+    whisper_model: str | os.PathLike[str] | None = None,
+    code: str = "en",
 ) -> Recognizer:
     """The recogniser for a config word, opened; raises EngineError saying why it cannot run.
 
     `adaptation` chooses pocketsphinx's acoustic model: "none" as shipped (human voices) or
-    one of its adaptations ("espeak", for synthesized speech).
+    one of its adaptations ("espeak", for synthesized speech). `code` is the language
+    spoken ("en", "de"), which Whisper needs to know.
     """
     from speech.engines.pocketsphinx_engine import PocketsphinxRecognizer
     from speech.engines.vosk_engine import VoskRecognizer, vosk_model_path
+    from speech.engines.whisper_engine import WhisperRecognizer
 
+    if kind not in ENGINES:
+        raise ValueError(f"unknown speech engine {kind!r}; choose one of {', '.join(ENGINES)}")
     if kind == "auto":
         path = vosk_model_path(vosk_model)
-        kind = "vosk" if path is not None and path.is_dir() else "pocketsphinx"
-        log.info("speech engine: %s", kind if kind == "pocketsphinx" else f"vosk ({path})")
-    if kind == "vosk":
-        recognizer: Recognizer = VoskRecognizer(vosk_model, language)
-    elif kind == "pocketsphinx":
+        if path is not None and path.is_dir():
+            log.info("speech engine: vosk (%s)", path)
+            kind = "vosk"
+        else:
+            whisper = WhisperRecognizer(language, whisper_model, code)
+            try:
+                whisper.open()
+            except EngineError as err:
+                log.warning("speech engine: pocketsphinx, since Whisper cannot run: %s", err)
+                kind = "pocketsphinx"
+            else:
+                log.info("speech engine: whisper")
+                return whisper
+    if kind == "whisper":
+        recognizer: Recognizer = WhisperRecognizer(language, whisper_model, code)
+    elif kind == "vosk":
+        recognizer = VoskRecognizer(vosk_model, language)
+    else:
         recognizer = PocketsphinxRecognizer(
             language, adaptation=None if adaptation == "none" else adaptation
         )
-    else:
-        raise ValueError(f"unknown speech engine {kind!r}; choose one of {', '.join(ENGINES)}")
     recognizer.open()
     return recognizer
 
