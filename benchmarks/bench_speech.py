@@ -4,12 +4,13 @@ Runs each engine, as shipped (default configuration, no adaptation to the test v
 the tuning set (`speech_devset.py`, built on first use) and the shared synthetic and real
 manifests, side by side in one run, and prints each figure with its target. The real set is
 also reported in two halves split by speaker (A, B). `--tune-whisper` chooses Whisper's
-`SNAP_DISTANCE` and `CONFIDENCE_THRESHOLD` on the tuning set and half A of the real set:
-the most commands right at <= 1 % false commands on each. `--tune` chooses pocketsphinx's
-confidence curve on the tuning set only (mismatch cost and centre: the most commands right
-at <= 2 % false; scale: a logistic fit) and prints how accuracy and false commands trade
-along it: that choice, never the shared sets, is where `PHONE_MISMATCH_COST`, `LLR_CENTER`
-and `LLR_SCALE` came from. Usage:
+`SNAP_DISTANCE`, `ONE_WORD_FREE_WEIGHT` and `CONFIDENCE_THRESHOLD` on the tuning set and
+half A of the real set: the most commands right less false ones, at <= 1 % false commands
+on each.
+`--tune` chooses pocketsphinx's confidence curve on the tuning set only (mismatch cost and
+centre: the most commands right at <= 2 % false; scale: a logistic fit) and prints how
+accuracy and false commands trade along it: that choice, never the shared sets, is where
+`PHONE_MISMATCH_COST`, `LLR_CENTER` and `LLR_SCALE` came from. Usage:
 
     python benchmarks/bench_speech.py [--engine whisper --engine pocketsphinx] [--step N]
         [--set dev|synthetic|real] [--adaptation none|espeak] [--tune] [--tune-whisper]
@@ -142,10 +143,10 @@ def speaker_halves(manifest: Path, folder: Path) -> list[tuple[str, Path]]:
 
 
 def tune_whisper(recognizer, step: int) -> None:
-    """Choose Whisper's snap distance and confidence threshold on data of our own: the
-    tuning set and half A of the real set (by speaker). The most commands right (the two
-    accuracies added) with <= 1 % false commands on each; half B is never looked at."""
-    from speech.engines import nbest
+    """Choose Whisper's snap distance, one-word free weight and confidence threshold on data
+    of our own: the tuning set and half A of the real set (by speaker). The most commands
+    right less commands taken falsely, with <= 1 % false commands on each."""
+    from speech.engines import nbest, whisper_engine
 
     language = english()
     sets = {"dev": manifest_of("dev")}
@@ -157,32 +158,50 @@ def tune_whisper(recognizer, step: int) -> None:
     for name, manifest in sets.items():
         decoded[name] = []
         for file, transcript in read_manifest(manifest)[::step]:
-            recognizer.decode(chunks(read_wav(file)))
-            hypotheses = recognizer.last_.get("hypotheses", [])
-            decoded[name].append((language.parse(transcript), hypotheses))
+            samples = read_wav(file)[: int(whisper_engine.MAX_S * 16000)]
+            states, seconds = recognizer.encoded(samples)
+            prompt = [*recognizer._prompt, *recognizer._start]
+            prompted = recognizer._nbest(states, seconds, prompt)[0]
+            free = recognizer._nbest(states, seconds)[0]
+            decoded[name].append((language.parse(transcript), prompted, free))
     grid = []
     for snap in (0.0, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35):
         recognizer._interpreter = nbest.Interpreter(language, snap)
-        for threshold in (0.3, 0.4, 0.5, 0.6, 0.7):
-            figures = []
-            for rows in decoded.values():
-                commands = sum(expected is not None for expected, _ in rows)
-                right = false = 0
-                for expected, hypotheses in rows:
-                    heard = recognizer._decide(hypotheses, 0.0)
-                    got = understand(heard, language, threshold)
-                    right += expected is not None and same_intent(got, expected)
-                    false += expected is None and got is not None
-                figures += [right / max(1, commands), false / max(1, len(rows) - commands)]
-            grid.append((snap, threshold, *figures))
+        for weight in (0.0, 0.2, 0.3, 0.5):
+            recognizer.one_word_free_weight = weight
+            for threshold in (0.3, 0.4, 0.5, 0.6, 0.7):
+                figures = []
+                for rows in decoded.values():
+                    commands = sum(expected is not None for expected, _, _ in rows)
+                    right = false = 0
+                    for expected, prompted, free in rows:
+                        heard = recognizer._decide(prompted, 0.0, lambda free=free: free)
+                        got = understand(heard, language, threshold)
+                        right += expected is not None and same_intent(got, expected)
+                        false += expected is None and got is not None
+                    figures += [right / max(1, commands), false / max(1, len(rows) - commands)]
+                grid.append((snap, weight, threshold, *figures))
     print(f"tuning Whisper on {', '.join(f'{k} ({len(v)})' for k, v in decoded.items())}:")
-    print("  snap  threshold  " + "  ".join(f"{k} right  {k} false" for k in decoded))
-    for snap, threshold, *figures in grid:
-        print(f"  {snap:4}  {threshold:9}  " + "  ".join(f"{f:7.3f}" for f in figures))
-    allowed = [g for g in grid if all(f <= 0.01 for f in g[3::2])]
-    # the most right; among equals the strictest snap, then the threshold nearest 0.5
-    best = max(allowed, key=lambda g: (round(sum(g[2::2]), 6), -g[0], -abs(g[1] - 0.5)))
-    print(f"  chosen: SNAP_DISTANCE {best[0]}  CONFIDENCE_THRESHOLD {best[1]}")
+    print("  snap  one_word_free  threshold  " + "  ".join(f"{k} right  false" for k in decoded))
+    for snap, weight, threshold, *figures in grid:
+        print(f"  {snap:4}  {weight:13}  {threshold:9}  " + "  ".join(f"{f:7.3f}" for f in figures))
+    allowed = [g for g in grid if all(f <= 0.01 for f in g[4::2])]
+    # (commands, utterances) per set
+    counts = [(sum(e is not None for e, _, _ in rows), len(rows)) for rows in decoded.values()]
+
+    def net(g: tuple) -> float:
+        """Commands right minus commands taken falsely, counted over both sets: a false
+        command ("five" taken for goodbye) costs as much as one asked again."""
+        return sum(g[3 + 2 * i] * c - g[4 + 2 * i] * (n - c) for i, (c, n) in enumerate(counts))
+
+    # the best net; among equals the fewest false, the strictest snap, threshold nearest 0.5
+    best = max(
+        allowed, key=lambda g: (round(net(g), 6), -round(sum(g[4::2]), 6), -g[0], -abs(g[2] - 0.5))
+    )
+    print(
+        f"  chosen: SNAP_DISTANCE {best[0]}  ONE_WORD_FREE_WEIGHT {best[1]}"
+        f"  CONFIDENCE_THRESHOLD {best[2]}"
+    )
 
 
 def report(name: str, manifest: Path, recognizer, engine: str, step: int) -> None:
@@ -213,6 +232,25 @@ def report(name: str, manifest: Path, recognizer, engine: str, step: int) -> Non
     for error in scores.errors[:15]:
         print(f"    {error}")
     sys.stdout.flush()
+
+
+def latency_parts(recognizer, manifest: Path, count: int = 40) -> None:
+    """What bounds Whisper's latency: encoder and decoder time, median of `count` files."""
+    rows = read_manifest(manifest)
+    encode, decode = [], []
+    for file, _ in rows[:: max(1, len(rows) // count)]:
+        samples = read_wav(file)
+        started = time.perf_counter()
+        states, seconds = recognizer.encoded(samples)
+        encoded = time.perf_counter()
+        recognizer._nbest(states, seconds, [*recognizer._prompt, *recognizer._start])
+        encode.append(encoded - started)
+        decode.append(time.perf_counter() - encoded)
+    print(
+        f"  latency bound by: encoder {1000 * np.median(encode):.0f} ms (utterance + 1.5 s),"
+        f" prompted beam-5 decoding {1000 * np.median(decode):.0f} ms (10 s context);"
+        f" a one-word command adds a free decoding; {recognizer.threads} thread(s)"
+    )
 
 
 def open_engine(engine: str, adaptation: str):
@@ -266,6 +304,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{name}: skipped, {manifest} is missing")
                 continue
             report(name, manifest, recognizer, engine, args.step)
+            if engine == "whisper" and name == "synthetic":
+                latency_parts(recognizer, manifest)
             if name == "real" and args.step == 1:
                 with tempfile.TemporaryDirectory() as folder:
                     for half, path in speaker_halves(manifest, Path(folder)):

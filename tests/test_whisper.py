@@ -212,3 +212,20 @@ def test_decoding_alongside_reports_each_decode():
     figures = load(stop)
     assert figures["speech_engine"] == "whisper" and figures["decodes"] >= 2
     assert figures["heard"] == ["look"] and figures["decode_ms_p95"] > 0
+
+
+def test_a_one_word_command_is_checked_against_the_free_decoding(whisper):
+    from speech.engines.nbest import Hypothesis, combine
+
+    assert combine([{"a": 1.0}, {"b": 1.0}], [0.5, 0.5]) == {"a": 0.5, "b": 0.5}
+    prompted = [Hypothesis(" Sleep.", -1.0), Hypothesis(" Sleep!", -1.5)]
+    alone = whisper._decide(prompted, 0.0)
+    assert alone.text == "sleep" and alone.confidence == pytest.approx(1.0)
+    checked = whisper._decide(prompted, 0.0, lambda: [Hypothesis(" Three.", -1.0)])
+    assert checked.confidence == pytest.approx(1.0 - whisper.one_word_free_weight)
+
+    def never():
+        raise AssertionError("a longer command needs no free decoding")
+
+    longer = whisper._decide([Hypothesis(" Look left.", -1.0)], 0.0, never)
+    assert longer.text == "look left" and longer.confidence == pytest.approx(1.0)

@@ -18,15 +18,17 @@ said once, or the allowed phrase it nearly spells), and the beam's scores become
 posterior over meanings. The confidence of a command is its share: a lone "look" or "five"
 rarely fills the beam with one command, and below the app's threshold Eva asks again. A
 sound with no word of the commands, or with Whisper's no-speech probability high, comes
-back as "" (no answer). A second, free (unprompted) decoding mixed in was tried; the tuning
-(`bench_speech.py --tune-whisper`) gave it no weight, so it costs no time.
+back as "" (no answer). A one-word command, where the prompt most often talks a look-alike
+into a command, is checked against a second, free decoding (`ONE_WORD_FREE_WEIGHT`); mixed
+into every utterance, the free decoding got no weight in the tuning (`bench_speech.py
+--tune-whisper`), so longer commands cost one decoding only.
 """
 
 from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -34,13 +36,17 @@ import numpy as np
 from speech.audio import SAMPLE_RATE
 from speech.commands import CommandLanguage
 from speech.engines.base import MAX_ALTERNATIVES, EngineError
-from speech.engines.nbest import Hypothesis, Interpreter, posterior
+from speech.engines.nbest import Hypothesis, Interpreter, combine, posterior
 from speech.grammar import normalise
 from speech.utterance import Utterance
 
 log = logging.getLogger(__name__)
 
 CONFIDENCE_THRESHOLD = 0.5  # at or above: act on the command
+# A one-word command ("stop", "bye", "hey") is where the prompt talks most into a command:
+# "three" prompted is "Sleep.", free "See?". Such a reading is mixed with a free decoding's
+# posterior at this weight (chosen with `bench_speech.py --tune-whisper`).
+ONE_WORD_FREE_WEIGHT = 0.5
 NO_SPEECH = 0.8  # Whisper's no-speech probability above which a non-command is silence
 BEAM = 5
 CONTEXT_FRAMES = 500  # encoder frames the decoder sees: 10 s
@@ -127,12 +133,14 @@ class WhisperRecognizer:
         code: str = "en",
         threshold: float = CONFIDENCE_THRESHOLD,
         threads: int = 1,
+        one_word_free_weight: float = ONE_WORD_FREE_WEIGHT,
     ) -> None:
         self.language = language
         self.model = model
         self.code = code
         self.threshold = threshold
         self.threads = threads
+        self.one_word_free_weight = one_word_free_weight
         self._whisper = None
         self._interpreter: Interpreter | None = None
         self.last_: dict = {}  # the last decoding's hypotheses and shares, for the benchmark
@@ -213,17 +221,25 @@ class WhisperRecognizer:
         samples = _first_seconds(chunks, MAX_S)
         if len(samples) < SAMPLE_RATE // 10:  # under 0.1 s: nothing anyone said
             return Utterance("", confidence=0.0)
+        states, seconds = self.encoded(samples)
+        prompted, no_speech = self._nbest(states, seconds, [*self._prompt, *self._start])
+        return self._decide(prompted, no_speech, lambda: self._nbest(states, seconds)[0])
+
+    def encoded(self, samples: np.ndarray) -> tuple[np.ndarray, float]:
+        """(encoder states with the silence tail, seconds of audio) of 16 kHz int16 samples."""
         audio = samples.astype(np.float32) / 32768.0
         frames = min(int(MAX_S * 100), 100 * int(np.ceil(len(audio) / SAMPLE_RATE + PAD_S)))
         states = self._encode(self._mel(audio, frames))
         if states.shape[1] < CONTEXT_FRAMES:
             states = np.concatenate([states, self._silence[:, states.shape[1] : CONTEXT_FRAMES]], 1)
-        return self._decide(*self._nbest(states, len(audio) / SAMPLE_RATE))
+        return states, len(audio) / SAMPLE_RATE
 
-    def _nbest(self, states: np.ndarray, seconds: float) -> tuple[list[Hypothesis], float]:
-        """(the prompted decoding's hypotheses, no-speech probability) of one utterance."""
+    def _nbest(
+        self, states: np.ndarray, seconds: float, prompt: list[int] | None = None
+    ) -> tuple[list[Hypothesis], float]:
+        """(hypotheses, no-speech probability) of one utterance; `prompt` None: free."""
         memory = self._ct2.StorageView.from_array(np.ascontiguousarray(states))
-        prompt = [*self._prompt, *self._start]
+        prompt = prompt or self._start
         tokens = int(10 + 6 * seconds)  # a fast talker says 4 tokens a second
         result = self._whisper.generate(
             memory,
@@ -243,15 +259,39 @@ class WhisperRecognizer:
         ]
         return hypotheses, float(result.no_speech_prob)
 
-    def _decide(self, hypotheses: list[Hypothesis], no_speech: float) -> Utterance:
+    def _decide(
+        self,
+        hypotheses: list[Hypothesis],
+        no_speech: float,
+        free: Callable[[], list[Hypothesis]] | None = None,
+    ) -> Utterance:
+        """The utterance the prompted `hypotheses` mean; a one-word command is checked
+        against the free decoding (`free`, called only then), weighted `ONE_WORD_FREE_WEIGHT`."""
         interpreter = self._interpreter
         readings = [interpreter.read(h.text) for h in hypotheses]
         shares = posterior(readings, [h.logprob for h in hypotheses])
         best = max(shares, key=shares.get)
+        unprompted: list[Hypothesis] = []
+        if best is not None and free is not None and self.one_word_free_weight > 0:
+            if len(next(r.text for r in readings if r.key == best).split()) == 1:
+                unprompted = free()
+                free_readings = [interpreter.read(h.text) for h in unprompted]
+                readings += free_readings
+                weight = self.one_word_free_weight
+                shares = combine(
+                    [shares, posterior(free_readings, [h.logprob for h in unprompted])],
+                    [1.0 - weight, weight],
+                )
+        best = max(shares, key=shares.get)
         text_of: dict = {}
         for reading in readings:  # the best-scored spelling of each meaning
             text_of.setdefault(reading.key, reading.text)
-        self.last_ = {"hypotheses": hypotheses, "no_speech": no_speech, "shares": shares}
+        self.last_ = {
+            "hypotheses": hypotheses,
+            "free": unprompted,
+            "no_speech": no_speech,
+            "shares": shares,
+        }
         alternatives = tuple(
             (text_of[key], round(share, 4))
             for key, share in sorted(shares.items(), key=lambda kv: -kv[1])[:MAX_ALTERNATIVES]
