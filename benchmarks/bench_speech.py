@@ -4,9 +4,8 @@ Runs each engine, as shipped (default configuration, no adaptation to the test v
 the tuning set (`speech_devset.py`, built on first use) and the shared synthetic and real
 manifests, side by side in one run, and prints each figure with its target. The real set is
 also reported in two halves split by speaker (A, B). `--tune-whisper` chooses Whisper's
-`SNAP_DISTANCE`, `ONE_WORD_FREE_WEIGHT` and `CONFIDENCE_THRESHOLD` on the tuning set and
-half A of the real set: the most commands right less false ones, at <= 1 % false commands
-on each.
+`ONE_WORD_MARGIN` on the tuning set and half A of the real set: the most commands right
+less false ones, at <= 1 % false commands on each.
 `--tune` chooses pocketsphinx's confidence curve on the tuning set only (mismatch cost and
 centre: the most commands right at <= 2 % false; scale: a logistic fit) and prints how
 accuracy and false commands trade along it: that choice, never the shared sets, is where
@@ -143,65 +142,52 @@ def speaker_halves(manifest: Path, folder: Path) -> list[tuple[str, Path]]:
 
 
 def tune_whisper(recognizer, step: int) -> None:
-    """Choose Whisper's snap distance, one-word free weight and confidence threshold on data
-    of our own: the tuning set and half A of the real set (by speaker). The most commands
-    right less commands taken falsely, with <= 1 % false commands on each."""
-    from speech.engines import nbest, whisper_engine
-
+    """Choose Whisper's one-word margin on data of our own: the tuning set and half A of the
+    real set (by speaker). The most commands right less commands taken falsely, with <= 1 %
+    false commands on each. SNAP_DISTANCE 0.25 and CONFIDENCE_THRESHOLD 0.5 were chosen the
+    same way (snap 0-0.35 and threshold 0.3-0.7 on a grid) before the margin existed."""
     language = english()
     sets = {"dev": manifest_of("dev")}
     folder = Path(tempfile.mkdtemp())
     real = manifest_of("real")
     if real.is_file():
         sets["real A"] = speaker_halves(real, folder)[0][1]
+    recognizer.one_word_margin = float("inf")  # measure the margin, never veto
     decoded = {}
     for name, manifest in sets.items():
         decoded[name] = []
         for file, transcript in read_manifest(manifest)[::step]:
-            samples = read_wav(file)[: int(whisper_engine.MAX_S * 16000)]
-            states, seconds = recognizer.encoded(samples)
-            prompt = [*recognizer._prompt, *recognizer._start]
-            prompted = recognizer._nbest(states, seconds, prompt)[0]
-            free = recognizer._nbest(states, seconds)[0]
-            decoded[name].append((language.parse(transcript), prompted, free))
+            heard = recognizer.decode(chunks(read_wav(file)))
+            got = understand(heard, language, recognizer.threshold)
+            expected = language.parse(transcript)
+            decoded[name].append((expected, got, recognizer.last_.get("margin")))
     grid = []
-    for snap in (0.0, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35):
-        recognizer._interpreter = nbest.Interpreter(language, snap)
-        for weight in (0.0, 0.2, 0.3, 0.5):
-            recognizer.one_word_free_weight = weight
-            for threshold in (0.3, 0.4, 0.5, 0.6, 0.7):
-                figures = []
-                for rows in decoded.values():
-                    commands = sum(expected is not None for expected, _, _ in rows)
-                    right = false = 0
-                    for expected, prompted, free in rows:
-                        heard = recognizer._decide(prompted, 0.0, lambda free=free: free)
-                        got = understand(heard, language, threshold)
-                        right += expected is not None and same_intent(got, expected)
-                        false += expected is None and got is not None
-                    figures += [right / max(1, commands), false / max(1, len(rows) - commands)]
-                grid.append((snap, weight, threshold, *figures))
-    print(f"tuning Whisper on {', '.join(f'{k} ({len(v)})' for k, v in decoded.items())}:")
-    print("  snap  one_word_free  threshold  " + "  ".join(f"{k} right  false" for k in decoded))
-    for snap, weight, threshold, *figures in grid:
-        print(f"  {snap:4}  {weight:13}  {threshold:9}  " + "  ".join(f"{f:7.3f}" for f in figures))
-    allowed = [g for g in grid if all(f <= 0.01 for f in g[4::2])]
-    # (commands, utterances) per set
-    counts = [(sum(e is not None for e, _, _ in rows), len(rows)) for rows in decoded.values()]
-
-    def net(g: tuple) -> float:
-        """Commands right minus commands taken falsely, counted over both sets: a false
-        command ("five" taken for goodbye) costs as much as one asked again."""
-        return sum(g[3 + 2 * i] * c - g[4 + 2 * i] * (n - c) for i, (c, n) in enumerate(counts))
-
-    # the best net; among equals the fewest false, the strictest snap, threshold nearest 0.5
-    best = max(
-        allowed, key=lambda g: (round(net(g), 6), -round(sum(g[4::2]), 6), -g[0], -abs(g[2] - 0.5))
-    )
-    print(
-        f"  chosen: SNAP_DISTANCE {best[0]}  ONE_WORD_FREE_WEIGHT {best[1]}"
-        f"  CONFIDENCE_THRESHOLD {best[2]}"
-    )
+    for limit in (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, float("inf")):
+        row = [limit]
+        for rows in decoded.values():
+            right = false = 0
+            for expected, got, margin in rows:
+                if margin is not None and margin > limit:
+                    got = None
+                right += expected is not None and same_intent(got, expected)
+                false += expected is None and got is not None
+            row += [right, false]
+        grid.append(tuple(row))
+    sizes = {
+        name: (sum(e is not None for e, _, _ in rows), len(rows)) for name, rows in decoded.items()
+    }
+    print(f"tuning Whisper's one-word margin on {sizes} (commands, utterances):")
+    print("  margin  " + "  ".join(f"{k} right  false" for k in decoded))
+    for limit, *counts in grid:
+        print(f"  {limit:6}  " + "  ".join(f"{c:5}" for c in counts))
+    allowed = [
+        g
+        for g in grid
+        if all(g[2 + 2 * i] <= 0.01 * (n - c) for i, (c, n) in enumerate(sizes.values()))
+    ]
+    # commands right less false ones; among equals the fewest false, then the largest margin
+    best = max(allowed, key=lambda g: (sum(g[1::2]) - sum(g[2::2]), -sum(g[2::2]), g[0]))
+    print(f"  chosen: ONE_WORD_MARGIN {best[0]}")
 
 
 def report(name: str, manifest: Path, recognizer, engine: str, step: int) -> None:

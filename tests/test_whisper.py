@@ -215,17 +215,28 @@ def test_decoding_alongside_reports_each_decode():
 
 
 def test_a_one_word_command_is_checked_against_the_free_decoding(whisper):
-    from speech.engines.nbest import Hypothesis, combine
+    from speech.engines.nbest import Hypothesis
 
-    assert combine([{"a": 1.0}, {"b": 1.0}], [0.5, 0.5]) == {"a": 0.5, "b": 0.5}
     prompted = [Hypothesis(" Sleep.", -1.0), Hypothesis(" Sleep!", -1.5)]
     alone = whisper._decide(prompted, 0.0)
     assert alone.text == "sleep" and alone.confidence == pytest.approx(1.0)
-    checked = whisper._decide(prompted, 0.0, lambda: [Hypothesis(" Three.", -1.0)])
-    assert checked.confidence == pytest.approx(1.0 - whisper.one_word_free_weight)
+    assert whisper._decide(prompted, 0.0, lambda key, text: 0.0).confidence == pytest.approx(1.0)
+    beaten = whisper._decide(prompted, 0.0, lambda key, text: whisper.one_word_margin + 1)
+    assert understand(beaten, whisper.language, whisper.threshold) is None
 
-    def never():
+    def never(key, text):
         raise AssertionError("a longer command needs no free decoding")
 
     longer = whisper._decide([Hypothesis(" Look left.", -1.0)], 0.0, never)
     assert longer.text == "look left" and longer.confidence == pytest.approx(1.0)
+
+
+@needs_real
+def test_forced_scores_rank_what_was_said_first(whisper):
+    states, seconds = whisper.encoded(read_wav(REAL / "vinsis__stop__stop_6a27a9bf_nohash_0.wav"))
+    stop, hammer = whisper._forced(states, "stop"), whisper._forced(states, "find the hammer")
+    assert stop > hammer + 10
+    free = whisper._nbest(states, seconds)[0]
+    assert abs(free[0].logprob - stop) < 2.0  # the free decoding wrote about this
+    key = whisper._interpreter.read("stop").key
+    assert whisper._margin(states, seconds, key, "stop") == 0.0  # free says stop too

@@ -127,11 +127,3 @@ def posterior(readings: Sequence[Reading], logprobs: Sequence[float]) -> dict:
     for reading, weight in zip(readings, weights, strict=True):
         shares[reading.key] = shares.get(reading.key, 0.0) + weight / total
     return shares
-
-
-def combine(shares: Sequence[dict], weights: Sequence[float]) -> dict:
-    """The weighted mean of several posteriors (e.g. a prompted and a free decoding)."""
-    keys = {key for share in shares for key in share}
-    return {
-        key: sum(w * s.get(key, 0.0) for s, w in zip(shares, weights, strict=True)) for key in keys
-    }

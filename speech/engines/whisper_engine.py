@@ -19,9 +19,10 @@ posterior over meanings. The confidence of a command is its share: a lone "look"
 rarely fills the beam with one command, and below the app's threshold Eva asks again. A
 sound with no word of the commands, or with Whisper's no-speech probability high, comes
 back as "" (no answer). A one-word command, where the prompt most often talks a look-alike
-into a command, is checked against a second, free decoding (`ONE_WORD_FREE_WEIGHT`); mixed
-into every utterance, the free decoding got no weight in the tuning (`bench_speech.py
---tune-whisper`), so longer commands cost one decoding only.
+into a command, is checked against a second, free decoding: the command written as a
+sentence is scored under the unprompted decoder and compared with the free transcription's
+score (`ONE_WORD_MARGIN`). Mixed into every utterance, a free decoding got no weight in the
+tuning (`bench_speech.py --tune-whisper`), so longer commands cost one decoding only.
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ import numpy as np
 from speech.audio import SAMPLE_RATE
 from speech.commands import CommandLanguage
 from speech.engines.base import MAX_ALTERNATIVES, EngineError
-from speech.engines.nbest import Hypothesis, Interpreter, combine, posterior
+from speech.engines.nbest import Hypothesis, Interpreter, posterior
 from speech.grammar import normalise
 from speech.utterance import Utterance
 
@@ -44,9 +45,10 @@ log = logging.getLogger(__name__)
 
 CONFIDENCE_THRESHOLD = 0.5  # at or above: act on the command
 # A one-word command ("stop", "bye", "hey") is where the prompt talks most into a command:
-# "three" prompted is "Sleep.", free "See?". Such a reading is mixed with a free decoding's
-# posterior at this weight (chosen with `bench_speech.py --tune-whisper`).
-ONE_WORD_FREE_WEIGHT = 0.5
+# "three" prompted is "Sleep.", free "See?". Such a command is unsure when the free
+# decoding's best is likelier than it, unprompted, by more than this (natural log; chosen
+# with `bench_speech.py --tune-whisper`).
+ONE_WORD_MARGIN = 0.5
 NO_SPEECH = 0.8  # Whisper's no-speech probability above which a non-command is silence
 BEAM = 5
 CONTEXT_FRAMES = 500  # encoder frames the decoder sees: 10 s
@@ -133,14 +135,14 @@ class WhisperRecognizer:
         code: str = "en",
         threshold: float = CONFIDENCE_THRESHOLD,
         threads: int = 1,
-        one_word_free_weight: float = ONE_WORD_FREE_WEIGHT,
+        one_word_margin: float = ONE_WORD_MARGIN,
     ) -> None:
         self.language = language
         self.model = model
         self.code = code
         self.threshold = threshold
         self.threads = threads
-        self.one_word_free_weight = one_word_free_weight
+        self.one_word_margin = one_word_margin
         self._whisper = None
         self._interpreter: Interpreter | None = None
         self.last_: dict = {}  # the last decoding's hypotheses and shares, for the benchmark
@@ -223,7 +225,9 @@ class WhisperRecognizer:
             return Utterance("", confidence=0.0)
         states, seconds = self.encoded(samples)
         prompted, no_speech = self._nbest(states, seconds, [*self._prompt, *self._start])
-        return self._decide(prompted, no_speech, lambda: self._nbest(states, seconds)[0])
+        return self._decide(
+            prompted, no_speech, lambda key, text: self._margin(states, seconds, key, text)
+        )
 
     def encoded(self, samples: np.ndarray) -> tuple[np.ndarray, float]:
         """(encoder states with the silence tail, seconds of audio) of 16 kHz int16 samples."""
@@ -259,36 +263,66 @@ class WhisperRecognizer:
         ]
         return hypotheses, float(result.no_speech_prob)
 
+    def _margin(self, states: np.ndarray, seconds: float, key: tuple, text: str) -> float:
+        """How much likelier, unprompted, Whisper's own best transcription is than the
+        command `text` (natural log; 0 when its best already means the command `key`)."""
+        free = self._nbest(states, seconds)[0]
+        if not free:
+            return 0.0
+        if self._interpreter.read(free[0].text).key == key:
+            return 0.0
+        return free[0].logprob - self._forced(states, text)
+
+    def _forced(self, states: np.ndarray, text: str) -> float:
+        """Log-probability of `text` written as a sentence ("Stop.") and then its end,
+        unprompted: the decoder's per-step distributions along the forced tokens."""
+        ids = self._tokenizer.encode(
+            f" {text[:1].upper()}{text[1:]}.", add_special_tokens=False
+        ).ids
+        memory = self._ct2.StorageView.from_array(np.ascontiguousarray(states))
+        result = self._whisper.generate(
+            memory,
+            [[*self._start, *ids]],
+            beam_size=1,
+            max_length=len(self._start) + len(ids) + 2,
+            return_logits_vocab=True,
+            suppress_blank=False,  # else the end of text is barred right after the prefix
+        )[0]
+        steps = [np.asarray(row, np.float64) for row in result.logits[0]]
+        end = self._tokenizer.token_to_id("<|endoftext|>")
+        total = 0.0
+        for token, logits in zip([*ids, end], steps, strict=False):
+            top = logits.max()
+            total += logits[token] - top - np.log(np.exp(logits - top).sum())
+        return float(total) if len(steps) > len(ids) else float("-inf")
+
     def _decide(
         self,
         hypotheses: list[Hypothesis],
         no_speech: float,
-        free: Callable[[], list[Hypothesis]] | None = None,
+        margin: Callable[[tuple, str], float] | None = None,
     ) -> Utterance:
-        """The utterance the prompted `hypotheses` mean; a one-word command is checked
-        against the free decoding (`free`, called only then), weighted `ONE_WORD_FREE_WEIGHT`."""
+        """The utterance the prompted `hypotheses` mean. A one-word command is checked by
+        `margin` (called only then): unsure if the free transcription beats it by more than
+        `ONE_WORD_MARGIN`."""
         interpreter = self._interpreter
         readings = [interpreter.read(h.text) for h in hypotheses]
         shares = posterior(readings, [h.logprob for h in hypotheses])
         best = max(shares, key=shares.get)
-        unprompted: list[Hypothesis] = []
-        if best is not None and free is not None and self.one_word_free_weight > 0:
-            if len(next(r.text for r in readings if r.key == best).split()) == 1:
-                unprompted = free()
-                free_readings = [interpreter.read(h.text) for h in unprompted]
-                readings += free_readings
-                weight = self.one_word_free_weight
-                shares = combine(
-                    [shares, posterior(free_readings, [h.logprob for h in unprompted])],
-                    [1.0 - weight, weight],
-                )
+        checked = None
+        if best is not None and margin is not None:
+            text = next(r.text for r in readings if r.key == best)
+            if len(text.split()) == 1:
+                checked = margin(best, text)
+                if checked > self.one_word_margin:
+                    shares = {**shares, best: 0.0, None: shares.get(None, 0.0) + shares[best]}
         best = max(shares, key=shares.get)
         text_of: dict = {}
         for reading in readings:  # the best-scored spelling of each meaning
             text_of.setdefault(reading.key, reading.text)
         self.last_ = {
             "hypotheses": hypotheses,
-            "free": unprompted,
+            "margin": checked,
             "no_speech": no_speech,
             "shares": shares,
         }
