@@ -43,8 +43,14 @@ def _box(image: np.ndarray, box: Box, colour: tuple[int, int, int], thickness: i
 
 
 def _text(image: np.ndarray, text: str, origin: tuple[int, int]) -> None:
-    # A dark outline keeps the text readable on any background.
-    cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 3, cv2.LINE_AA)
+    """White text in a dark outline, readable on any background. The outline is the same
+    thin text shifted by a pixel each way: drawn thicker, OpenCV 5 also widens the glyphs,
+    and the outline drifted off the letters ("fcollow_facee")."""
+    x, y = origin
+    for dx, dy in ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)):
+        cv2.putText(
+            image, text, (x + dx, y + dy), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 1, cv2.LINE_AA
+        )
     cv2.putText(image, text, origin, cv2.FONT_HERSHEY_SIMPLEX, 0.6, WHITE, 1, cv2.LINE_AA)
 
 
