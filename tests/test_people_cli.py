@@ -117,3 +117,18 @@ def test_merge_adds_images_to_a_known_person_only_when_asked(tmp_path, capsys):
     assert code == 0 and "Anna" in out
     _, out, _ = eva(capsys, "people", "list", "--json", "--data-dir", data)
     assert json.loads(out) == [{"name": "Anna", "images": 12}]
+
+
+def test_add_names_the_images_it_left_out_for_having_no_face(tmp_path, capsys):
+    from skimage import data as samples
+
+    folder = tmp_path / "photos"
+    folder.mkdir()
+    cv2.imwrite(str(folder / "astronaut.png"), cv2.cvtColor(samples.astronaut(), cv2.COLOR_RGB2BGR))
+    noise = np.random.default_rng(3).integers(0, 255, (200, 200), dtype=np.uint8)
+    cv2.imwrite(str(folder / "noise.png"), noise)
+    code, out, err = eva(
+        capsys, "people", "add", "Eileen", "--from-dir", str(folder), "--data-dir", str(tmp_path)
+    )
+    assert code == 0 and "added 1 images to Eileen" in out
+    assert "left out 1 images with no face found: noise.png" in err and "--cropped" in err

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import cv2
@@ -67,8 +68,13 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
-def faces_from_dir(folder: str | Path, cropped: bool) -> list[StoredFace]:
-    """Face crops from the images of `folder`; one clear error for an unusable folder or file."""
+def faces_from_dir(
+    folder: str | Path, cropped: bool, faceless: list[Path] | None = None
+) -> list[StoredFace]:
+    """Face crops from the images of `folder`; one clear error for an unusable folder or file.
+
+    Images in which no face is found are left out and, if given, listed in `faceless`.
+    """
     folder = Path(folder)
     if not folder.is_dir():
         raise FaceDBError(f"{folder}: not a folder")
@@ -89,13 +95,19 @@ def faces_from_dir(folder: str | Path, cropped: bool) -> list[StoredFace]:
             box = max(found, key=lambda d: d.box.area).box
             crop = cropper.crop(gray, box)
             faces.append(StoredFace(crop.image, source=str(path), quality=crop.sharpness))
+        elif faceless is not None:
+            faceless.append(path)
     if not faces:
-        raise FaceDBError(f"{folder}: no face found in any of its {len(files)} images")
+        raise FaceDBError(
+            f"{folder}: no face found in any of its {len(files)} images "
+            "(if they are face crops already, add --cropped)"
+        )
     return faces
 
 
 def _add(args: argparse.Namespace) -> int:
-    faces = faces_from_dir(args.from_dir, args.cropped)
+    faceless: list[Path] = []
+    faces = faces_from_dir(args.from_dir, args.cropped, faceless)
     with _db(args) as db:
         known = db.find(args.name)
         if known is not None and not args.merge:
@@ -104,6 +116,13 @@ def _add(args: argparse.Namespace) -> int:
             )
         info = db.add(args.name, faces, merge=args.merge)
     print(f"added {len(faces)} images to {info.name}, who has {info.images} now")
+    if faceless:
+        names = ", ".join(p.name for p in faceless)
+        print(
+            f"left out {len(faceless)} images with no face found: {names} "
+            "(if the images are face crops already, add --cropped)",
+            file=sys.stderr,
+        )
     return 0
 
 
