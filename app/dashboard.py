@@ -20,6 +20,7 @@ import json
 import logging
 import re
 import secrets
+import shutil
 import socket
 import socketserver
 import threading
@@ -63,7 +64,7 @@ def is_loopback(host: str) -> bool:
 
 
 class ChartImage:
-    """The state chart as SVG (Graphviz via python-statemachine), one copy per highlighted state."""
+    """The state chart as SVG (`render_chart`), one copy per highlighted state."""
 
     def __init__(self, chart_class: type | None = None):
         self.chart_class = chart_class
@@ -90,16 +91,23 @@ class ChartImage:
 
     def _render(self) -> str:
         if self._base is None:
-            from statemachine.contrib.diagram import formatter
-
-            try:
-                self._base = formatter.render(self._chart(), "svg")
-            except Exception as err:  # dot missing or failing: show why instead of a chart
-                log.warning("state chart: %s", err)
-                self._base = _message_svg(
-                    "The state chart needs Graphviz: apt-get install graphviz"
-                )
+            self._base = render_chart(self._chart())
         return self._base
+
+
+def render_chart(chart_class: type) -> str:
+    """The chart as SVG: Graphviz's drawing where `dot` is installed, else Eva's own."""
+    from app.chart_svg import chart_svg
+
+    if shutil.which("dot") is None:
+        return chart_svg(chart_class)
+    from statemachine.contrib.diagram import formatter
+
+    try:
+        return formatter.render(chart_class, "svg")
+    except Exception as err:  # dot failing: draw it without Graphviz
+        log.warning("state chart: Graphviz failed (%s); drawn without it", err)
+        return chart_svg(chart_class)
 
 
 def highlight(svg: str, state: str) -> str:
@@ -114,13 +122,6 @@ def highlight(svg: str, state: str) -> str:
         return match.group(1) + body + match.group(3)
 
     return node.sub(fill, svg, count=1)
-
-
-def _message_svg(text: str) -> str:
-    return (
-        '<svg xmlns="http://www.w3.org/2000/svg" width="600" height="40">'
-        f'<text x="10" y="25" font-family="sans-serif" font-size="14">{text}</text></svg>'
-    )
 
 
 def page_json(snap: Snapshot) -> dict:

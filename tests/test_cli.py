@@ -89,15 +89,19 @@ def test_diagram_mermaid_lists_every_state(capsys):
     assert "follow_face --> response" in out
 
 
-def test_diagram_svg(tmp_path):
+@pytest.mark.parametrize("graphviz", [True, False], ids=["graphviz", "without-graphviz"])
+def test_diagram_svg(tmp_path, monkeypatch, graphviz):
     import shutil
 
-    if shutil.which("dot") is None:
+    if graphviz and shutil.which("dot") is None:
         pytest.skip("Graphviz's dot is not installed (apt-get install graphviz)")
+    if not graphviz:
+        monkeypatch.setenv("PATH", str(tmp_path))  # no dot on this PATH
     out = tmp_path / "chart.svg"
     assert main(["diagram", "--format", "svg", "--output", str(out)]) == 0
     text = out.read_text()
-    assert "<svg" in text and "follow_face" in text.replace("Follow face", "follow_face")
+    for state in ("start", "main", "response", "follow_face", "end"):
+        assert f"<title>{state}</title>" in text
 
 
 def _transcript(tmp_path):

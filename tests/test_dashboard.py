@@ -187,7 +187,14 @@ def test_stream_shows_moving_annotated_frames(live):
     assert code == 200 and headers.get_content_type() == "image/jpeg" and body[:2] == b"\xff\xd8"
 
 
-def test_chart_highlights_the_current_state(live):
+@pytest.mark.parametrize("graphviz", [True, False], ids=["graphviz", "without-graphviz"])
+def test_chart_highlights_the_current_state(live, monkeypatch, tmp_path, graphviz):
+    import shutil
+
+    if graphviz and shutil.which("dot") is None:
+        pytest.skip("Graphviz's dot is not installed (apt-get install graphviz)")
+    if not graphviz:
+        monkeypatch.setenv("PATH", str(tmp_path))  # no dot on this PATH
     _, _, base = live
     code, headers, body = get(base + "chart.svg?state=main")
     assert code == 200 and headers.get_content_type() == "image/svg+xml"

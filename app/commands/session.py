@@ -145,18 +145,16 @@ def _config_show(args: argparse.Namespace) -> int:
 
 
 def _diagram(args: argparse.Namespace) -> int:
-    from statemachine.contrib.diagram import formatter
-
     from states.chart import EvaChart
 
-    try:
+    if args.format == "svg":  # Graphviz's drawing where dot is installed, else Eva's own
+        from app.dashboard import render_chart
+
+        text = render_chart(EvaChart)
+    else:
+        from statemachine.contrib.diagram import formatter
+
         text = formatter.render(EvaChart, args.format)
-    except Exception as err:  # Graphviz missing or failing: say what to install
-        if args.format == "svg":
-            raise OSError(
-                f"svg needs Graphviz's dot ({err}); install it: apt-get install graphviz"
-            ) from err
-        raise
     if args.output:
         Path(args.output).write_text(text, encoding="utf-8")
     else:
