@@ -8,12 +8,29 @@ them (`<g class="node"><title>state</title><path fill="white" ...>`), so
 
 from __future__ import annotations
 
+import logging
+import shutil
 from collections import defaultdict, deque
 from html import escape
+
+log = logging.getLogger(__name__)
 
 NODE_W, NODE_H = 130, 36
 GAP_X, GAP_Y = 30, 80
 MARGIN = 30
+
+
+def render_chart(chart_class: type) -> str:
+    """The chart as SVG: Graphviz's drawing where `dot` is installed, else `chart_svg`."""
+    if shutil.which("dot") is None:
+        return chart_svg(chart_class)
+    from statemachine.contrib.diagram import formatter
+
+    try:
+        return formatter.render(chart_class, "svg")
+    except Exception as err:  # dot failing: draw it without Graphviz
+        log.warning("state chart: Graphviz failed (%s); drawn without it", err)
+        return chart_svg(chart_class)
 
 
 def _graph(chart_class: type) -> tuple[list, dict[tuple[str, str], list[str]]]:

@@ -20,7 +20,6 @@ import json
 import logging
 import re
 import secrets
-import shutil
 import socket
 import socketserver
 import threading
@@ -91,23 +90,10 @@ class ChartImage:
 
     def _render(self) -> str:
         if self._base is None:
+            from app.chart_svg import render_chart
+
             self._base = render_chart(self._chart())
         return self._base
-
-
-def render_chart(chart_class: type) -> str:
-    """The chart as SVG: Graphviz's drawing where `dot` is installed, else Eva's own."""
-    from app.chart_svg import chart_svg
-
-    if shutil.which("dot") is None:
-        return chart_svg(chart_class)
-    from statemachine.contrib.diagram import formatter
-
-    try:
-        return formatter.render(chart_class, "svg")
-    except Exception as err:  # dot failing: draw it without Graphviz
-        log.warning("state chart: Graphviz failed (%s); drawn without it", err)
-        return chart_svg(chart_class)
 
 
 def highlight(svg: str, state: str) -> str:

@@ -47,12 +47,8 @@ TARGETS = {  # issue 12's targets
 RTF_TARGET, LATENCY_TARGET_MS = 0.3, 300
 
 
-def subset(manifest: Path, step: int, folder: Path) -> Path:
-    """A manifest of every `step`-th row, next to the original's files."""
-    if step == 1:
-        return manifest
-    rows = list(csv.DictReader(manifest.open(encoding="utf-8")))[::step]
-    out = folder / f"{manifest.parent.name}.csv"
+def write_manifest(rows: list[dict], manifest: Path, out: Path) -> Path:
+    """`rows` of `manifest` as a manifest at `out` whose files name the originals."""
     with out.open("w", encoding="utf-8", newline="") as file:
         writer = csv.DictWriter(file, ["file", "transcript"], extrasaction="ignore")
         writer.writeheader()
@@ -61,6 +57,14 @@ def subset(manifest: Path, step: int, folder: Path) -> Path:
                 {"file": str(manifest.parent / row["file"]), "transcript": row["transcript"]}
             )
     return out
+
+
+def subset(manifest: Path, step: int, folder: Path) -> Path:
+    """A manifest of every `step`-th row, next to the original's files."""
+    if step == 1:
+        return manifest
+    rows = list(csv.DictReader(manifest.open(encoding="utf-8")))[::step]
+    return write_manifest(rows, manifest, folder / f"{manifest.parent.name}.csv")
 
 
 def manifest_of(name: str) -> Path:
@@ -125,19 +129,8 @@ def speaker_halves(manifest: Path, folder: Path) -> list[tuple[str, Path]]:
     halves = []
     for name, parity in (("A", 0), ("B", 1)):
         keep = {sp for i, sp in enumerate(speakers) if i % 2 == parity}
-        out = folder / f"real_{name}.csv"
-        with out.open("w", encoding="utf-8", newline="") as file:
-            writer = csv.DictWriter(file, ["file", "transcript"], extrasaction="ignore")
-            writer.writeheader()
-            for row in rows:
-                if row.get("speaker", "") in keep:
-                    writer.writerow(
-                        {
-                            "file": str(manifest.parent / row["file"]),
-                            "transcript": row["transcript"],
-                        }
-                    )
-        halves.append((f"real {name}", out))
+        half = [row for row in rows if row.get("speaker", "") in keep]
+        halves.append((f"real {name}", write_manifest(half, manifest, folder / f"real_{name}.csv")))
     return halves
 
 
@@ -147,20 +140,20 @@ def tune_whisper(recognizer, step: int) -> None:
     false commands on each. SNAP_DISTANCE 0.25 and CONFIDENCE_THRESHOLD 0.5 were chosen the
     same way (snap 0-0.35 and threshold 0.3-0.7 on a grid) before the margin existed."""
     language = english()
-    sets = {"dev": manifest_of("dev")}
-    folder = Path(tempfile.mkdtemp())
-    real = manifest_of("real")
-    if real.is_file():
-        sets["real A"] = speaker_halves(real, folder)[0][1]
     recognizer.one_word_margin = float("inf")  # measure the margin, never veto
     decoded = {}
-    for name, manifest in sets.items():
-        decoded[name] = []
-        for file, transcript in read_manifest(manifest)[::step]:
-            heard = recognizer.decode(chunks(read_wav(file)))
-            got = understand(heard, language, recognizer.threshold)
-            expected = language.parse(transcript)
-            decoded[name].append((expected, got, recognizer.last_.get("margin")))
+    with tempfile.TemporaryDirectory() as folder:
+        sets = {"dev": manifest_of("dev")}
+        real = manifest_of("real")
+        if real.is_file():
+            sets["real A"] = speaker_halves(real, Path(folder))[0][1]
+        for name, manifest in sets.items():
+            decoded[name] = []
+            for file, transcript in read_manifest(manifest)[::step]:
+                heard = recognizer.decode(chunks(read_wav(file)))
+                got = understand(heard, language, recognizer.threshold)
+                expected = language.parse(transcript)
+                decoded[name].append((expected, got, recognizer.last_.get("margin")))
     grid = []
     for limit in (0.0, 0.25, 0.5, 0.75, 1.0, 1.5, 2.0, float("inf")):
         row = [limit]
@@ -229,7 +222,7 @@ def latency_parts(recognizer, manifest: Path, count: int = 40) -> None:
         started = time.perf_counter()
         states, seconds = recognizer.encoded(samples)
         encoded = time.perf_counter()
-        recognizer._nbest(states, seconds, [*recognizer._prompt, *recognizer._start])
+        recognizer.prompted(states, seconds)
         encode.append(encoded - started)
         decode.append(time.perf_counter() - encoded)
     print(

@@ -28,9 +28,10 @@ def test_nodes_do_not_overlap():
     corners = [
         (float(x), float(y))
         for x, y in re.findall(
-            r'<path fill="white" [^>]*d="M([\\d.]+),([\\d.]+)', chart_svg(EvaChart)
+            r'<path fill="white" [^>]*d="M([\d.]+),([\d.]+)', chart_svg(EvaChart)
         )
     ]
+    assert len(corners) == len(list(EvaChart.states))
     for i, (x1, y1) in enumerate(corners):
         for x2, y2 in corners[i + 1 :]:
             assert abs(x1 - x2) >= 130 or abs(y1 - y2) >= 36

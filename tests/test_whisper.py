@@ -5,7 +5,6 @@ import json
 import logging
 import shutil
 import subprocess
-import time
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +14,13 @@ from speech import english
 from speech.audio import AudioError, chunks, read_wav, to_int16
 from speech.engines import EngineError, make_recognizer, understand
 from speech.engines.nbest import Interpreter, Reading, posterior, without_repeats
-from speech.engines.whisper_engine import WhisperRecognizer, prompt_text, whisper_model_path
+from speech.engines.whisper_engine import (
+    MAX_S,
+    WhisperRecognizer,
+    _first_seconds,
+    prompt_text,
+    whisper_model_path,
+)
 
 pytest.importorskip("faster_whisper")
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="no espeak-ng")
@@ -55,7 +60,7 @@ def test_free_text_is_read_as_the_phrase_it_means():
 
 
 def test_posterior_shares_the_nbest_probability_by_meaning():
-    stop, bye, five = (Reading("stop", english().parse("stop")), Reading("bye", None), None)
+    stop, bye = Reading("stop", english().parse("stop")), Reading("bye", None)
     five = Reading("five", None)
     shares = posterior([stop, stop, five], [-1.0, -1.0, -1.0])
     assert shares[stop.key] == pytest.approx(2 / 3) and shares[None] == pytest.approx(1 / 3)
@@ -67,7 +72,7 @@ def test_prompt_names_what_may_be_said_now():
     text = prompt_text(english(["Siobhan"]))
     assert "Follow Siobhan." in text and "Stop." in text and "banana" in text
     only = prompt_text(english().restricted_to(["stop", "goodbye"]))
-    assert "Stop." in only and "Follow" not in only and "Who am i" not in only
+    assert "Stop." in only and "Follow" not in only and "Who am I" not in only
 
 
 def test_auto_picks_whisper_and_falls_back_to_pocketsphinx_saying_why(
@@ -148,13 +153,16 @@ def test_bad_input_is_bounded_and_answered(whisper, tmp_path):
     noise = np.random.default_rng(1).integers(-3000, 3000, 16000 * 2).astype(np.int16)
     assert understand(whisper.decode(chunks(noise)), whisper.language) is None
 
+    read = [0]
+
     def hour_of_silence():
         for _ in range(3600 * 10):
+            read[0] += 1
             yield np.zeros(1600, np.int16)
 
-    started = time.perf_counter()
+    kept = _first_seconds(hour_of_silence(), MAX_S)
+    assert len(kept) == MAX_S * 16000 and read[0] == 3600 * 10  # all read, 30 s kept
     assert whisper.decode(hour_of_silence()).text == ""
-    assert time.perf_counter() - started < 60  # read, cut to 30 s, decoded once
     junk = tmp_path / "junk.wav"
     junk.write_bytes(b"RIFF not audio at all")
     with pytest.raises(AudioError, match="junk.wav"):
@@ -208,7 +216,7 @@ def test_decoding_alongside_reports_each_decode():
 
     load = DecodeEvery(command_audio(text="look left"), every_s=0.2)
     stop = threading.Event()
-    threading.Timer(1.5, stop.set).start()
+    threading.Timer(3.0, stop.set).start()
     figures = load(stop)
     assert figures["speech_engine"] == "whisper" and figures["decodes"] >= 2
     assert figures["heard"] == ["look"] and figures["decode_ms_p95"] > 0

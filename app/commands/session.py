@@ -148,7 +148,7 @@ def _diagram(args: argparse.Namespace) -> int:
     from states.chart import EvaChart
 
     if args.format == "svg":  # Graphviz's drawing where dot is installed, else Eva's own
-        from app.dashboard import render_chart
+        from app.chart_svg import render_chart
 
         text = render_chart(EvaChart)
     else:

@@ -64,8 +64,8 @@ def _bench_pipeline(args: argparse.Namespace) -> int:
 
     if args.seconds <= 0:
         raise ValueError(f"--seconds must be > 0, got {args.seconds}")
-    figures = measure_pipeline(seconds=args.seconds)
-    if args.speech:
+    load = None
+    if args.speech:  # the command and the model first: a bad --speech-wav fails at once
         from app.speech_load import DecodeEvery, command_audio
         from speech.engines import EngineError
 
@@ -74,6 +74,8 @@ def _bench_pipeline(args: argparse.Namespace) -> int:
         except EngineError as error:
             print(f"eva: {error}", file=sys.stderr)
             return 2
+    figures = measure_pipeline(seconds=args.seconds)
+    if load is not None:
         figures = {"alone": figures, "with_speech": measure_pipeline(args.seconds, alongside=load)}
     print(json.dumps(figures, indent=2))
     if args.json:

@@ -224,7 +224,7 @@ class WhisperRecognizer:
         if len(samples) < SAMPLE_RATE // 10:  # under 0.1 s: nothing anyone said
             return Utterance("", confidence=0.0)
         states, seconds = self.encoded(samples)
-        prompted, no_speech = self._nbest(states, seconds, [*self._prompt, *self._start])
+        prompted, no_speech = self.prompted(states, seconds)
         return self._decide(
             prompted, no_speech, lambda key, text: self._margin(states, seconds, key, text)
         )
@@ -237,6 +237,10 @@ class WhisperRecognizer:
         if states.shape[1] < CONTEXT_FRAMES:
             states = np.concatenate([states, self._silence[:, states.shape[1] : CONTEXT_FRAMES]], 1)
         return states, len(audio) / SAMPLE_RATE
+
+    def prompted(self, states: np.ndarray, seconds: float) -> tuple[list[Hypothesis], float]:
+        """(hypotheses, no-speech probability) of the decoding prompted with what may be said."""
+        return self._nbest(states, seconds, [*self._prompt, *self._start])
 
     def _nbest(
         self, states: np.ndarray, seconds: float, prompt: list[int] | None = None
