@@ -116,6 +116,7 @@ def page_json(snap: Snapshot) -> dict:
         "status": snap.status_json(),
         "cpu_percent": round(snap.cpu_percent, 1),
         "frame_index": snap.frame_index,
+        "jobs": [job.to_json() for job in snap.jobs],
         "heard": [entry.to_json() for entry in reversed(snap.heard)],
         "people": [
             {"name": p.name, "thumbnail": f"people/{i}.jpg" if p.thumbnail_jpeg else None}
@@ -450,11 +451,13 @@ table{border-collapse:collapse}td{padding:.1em .8em .1em 0}
 #people figure{margin:0;text-align:center}#people img{width:64px;height:64px;border-radius:4px}
 form{display:flex;gap:.5em}#command{flex:1;font-size:1em;padding:.3em}
 #result{min-height:1.2em;font-size:.9em;color:#555}
+#jobs{font-size:.9em;color:#555}#jobs progress{width:12em;vertical-align:middle;margin:0 .5em}
 </style></head><body>
 <header><h1>Eva</h1><span>state: <b id="state">?</b></span><span id="conn"></span></header>
 <main>
 <div>
-<section><h2>What Eva sees</h2><img id="view" src="stream.mjpg" alt="camera view"></section>
+<section><h2>What Eva sees</h2><img id="view" src="stream.mjpg" alt="camera view">
+<div id="jobs"></div></section>
 <section><h2>Say something</h2>
 <form id="command-form"><input id="command" maxlength="200" autocomplete="off"
  placeholder="follow me, stop, look left, goodbye ..."><button>Send</button></form>
@@ -492,6 +495,12 @@ function render(d) {
   $("fps").textContent = s.fps.toFixed(1) + " fps";
   $("latency").textContent = s.latency_ms.toFixed(1) + " ms";
   $("cpu").textContent = d.cpu_percent.toFixed(0) + " %";
+  $("jobs").replaceChildren(...d.jobs.map(j => {
+    const div = el("div", "job", j.name), bar = el("progress");
+    bar.max = Math.max(j.total, 1); bar.value = j.done;
+    div.append(bar, j.done + " of " + j.total + (j.what ? " (" + j.what + ")" : ""));
+    return div;
+  }));
   const heard = $("heard");
   heard.replaceChildren(...d.heard.map(h => {
     const li = el("li");

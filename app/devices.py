@@ -22,10 +22,11 @@ from hardware.sim.depth import SimulatedDepthCamera
 from hardware.speaker import make_speaker
 from perception.face_detector import FaceDetector
 from speech.commands import CommandLanguage, command_language
+from states.background_model import BackgroundModel
 from states.follow_face import FollowSettings
 from states.learn_person import LearnSettings
 from states.people import FaceSettings, People
-from states.robot import LazyModel, Robot
+from states.robot import Robot
 
 SCENARIOS = {"walk": walk_scenario, "poster": poster_scenario}
 
@@ -114,7 +115,9 @@ def add_objects(robot: Robot, config: Config, data: Path, simulated: bool) -> No
         )
     else:
         robot.depth = PcdCamera(kind, load_depth_frame)
-    robot.objects = LazyModel(lambda: load_object_model(config.objects.model, data))
+    robot.objects = BackgroundModel(
+        lambda progress: load_object_model(config.objects.model, data, progress)
+    )
 
 
 def build(

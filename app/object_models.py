@@ -81,7 +81,7 @@ def default_model(
     data: str | os.PathLike[str],
     instances: int = 3,
     views: int = 24,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> ObjectModel:
     """The built-in classes' model, trained on first use and cached under `data`.
 
@@ -102,7 +102,7 @@ def default_model(
 
 
 def load_object_model(
-    path: str, data: Path, progress: Callable[[str], None] | None = None
+    path: str, data: Path, progress: Callable[[int, int, str], None] | None = None
 ) -> ObjectModel:
     """The model at `path`; else the one `eva objects train` saved under the data directory;
     else the built-in objects' model (trained on first use and cached)."""

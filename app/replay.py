@@ -21,7 +21,8 @@ from hardware.protocols import DeviceError, Frame, HeadPose, JointLimits
 from hardware.speaker import TranscriptSpeaker
 from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
-from states.robot import LazyModel, Robot
+from states.background_model import BackgroundModel
+from states.robot import Robot
 
 
 class ReplayCamera:
@@ -169,7 +170,11 @@ def replay(folder: str | Path, data: str | Path | None = None) -> ReplaySession:
     robot.language = config.speech.language
     if recording.depth_times:
         robot.depth = ReplayDepthCamera(recording)
-        robot.objects = LazyModel(lambda: load_object_model(config.objects.model, data_dir(data)))
+        # waited for at start, as the recorded session had it: the replay answers the same
+        robot.objects = BackgroundModel(
+            lambda progress: load_object_model(config.objects.model, data_dir(data), progress),
+            background=False,
+        )
     session = ReplaySession(robot, recording, session_language(config))
     session.run()
     return session

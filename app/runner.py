@@ -14,6 +14,7 @@ from app.devices import build, session_language
 from app.listening import HeardCommands, wav_stream
 from app.overlay import VideoSink
 from app.paths import data_dir
+from app.progress import TerminalBar
 from app.recording import Recorder, RecordingDepthCamera
 from app.schedule import CommandSchedule, TypedCommands
 from app.session import LiveSession, LockstepSession, Session, SimulatedSession
@@ -86,6 +87,8 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
         recorded = not config.camera.source.isdigit()
         period = 1.0 / config.sim.fps if recorded else 0.0
         session = LiveSession(robot, language, schedule, period_s=period, **common)
+    watched = built.world is None or session.paced
+    _prepare_objects(robot, board, background=watched)
     started = time.perf_counter()
     try:
         chart = session.run()
@@ -105,6 +108,34 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
         print("eva: could not start; see the messages above", file=sys.stderr)
         return EXIT_FAILED, report
     return EXIT_OK, report
+
+
+def _prepare_objects(robot, board, background: bool) -> None:
+    """How the object model gets ready: in the background when someone watches (the head is
+    live meanwhile; "what is this" answers that Eva is still learning), else at start, so
+    a simulated session is the same whether the model was cached or trained. Either way its
+    training shows a bar in the terminal and a progress line on the dashboard."""
+    objects = robot.objects
+    if objects is None:
+        return
+    objects.background = background
+    bar = TerminalBar("preparing the object model", unit="step")
+    job = "preparing the object model"
+
+    def show(done: int, total: int, what: str, finished: bool) -> None:
+        if not finished:
+            bar(done, total, what)
+            if board is not None:
+                board.job(job, done, total, what)
+            return
+        bar.finish()
+        if board is not None:
+            board.job_done(job)
+        if objects.error is not None and background:
+            print(f"eva: object model: {objects.error}; 'what is this' cannot be answered",
+                  file=sys.stderr)
+
+    objects.watch(show)
 
 
 def _spoken(config: Config, options: RunOptions, robot, language: CommandLanguage):

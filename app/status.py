@@ -75,6 +75,19 @@ class Person:
 
 
 @dataclass(frozen=True)
+class Job:
+    """A slow preparation the page shows a progress line for (the object model training)."""
+
+    name: str
+    done: int
+    total: int
+    what: str = ""
+
+    def to_json(self) -> dict:
+        return {"name": self.name, "done": self.done, "total": self.total, "what": self.what}
+
+
+@dataclass(frozen=True)
 class Snapshot:
     """Everything the dashboard shows at one moment, taken consistently under the lock."""
 
@@ -86,6 +99,7 @@ class Snapshot:
     heard: tuple[Heard, ...]
     people: tuple[Person, ...]
     frame_index: int
+    jobs: tuple[Job, ...] = ()
 
     def status_json(self) -> dict:
         """The /api/status document, exactly the keys issue 7 names."""
@@ -126,6 +140,7 @@ class StatusBoard:
         self._step: FollowStep | None = None
         self._heard: deque[Heard] = deque(maxlen=history)
         self._people: tuple[Person, ...] = ()
+        self._jobs: dict[str, Job] = {}
         self._jpeg: tuple[int, bytes] | None = None
         self._encode_lock = threading.Lock()
         self._cpu_mark = (time.perf_counter(), time.process_time())
@@ -193,6 +208,15 @@ class StatusBoard:
         with self._cond:
             self._people = people
 
+    def job(self, name: str, done: int, total: int, what: str = "") -> None:
+        """A slow preparation's progress (from its own thread); `job_done` removes it."""
+        with self._cond:
+            self._jobs[name] = Job(name, done, total, what)
+
+    def job_done(self, name: str) -> None:
+        with self._cond:
+            self._jobs.pop(name, None)
+
     def close(self) -> None:
         """The session ended: wake and release every reader waiting for a frame."""
         with self._cond:
@@ -249,6 +273,7 @@ class StatusBoard:
                 heard=tuple(self._heard),
                 people=self._people,
                 frame_index=frame.index if frame is not None else -1,
+                jobs=tuple(self._jobs.values()),
             )
         return snap
 

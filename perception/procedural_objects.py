@@ -149,22 +149,28 @@ def builtin_training_hash(instances: int = 3, views: int = 24) -> str:
 
 
 def builtin_model(
-    instances: int = 3, views: int = 24, progress: Callable[[str], None] | None = None
+    instances: int = 3, views: int = 24, progress: Callable[[int, int, str], None] | None = None
 ):
-    """The built-in classes' model: `views` rendered views of `instances` meshes per class."""
+    """The built-in classes' model: `views` rendered views of `instances` meshes per class.
+
+    `progress(done, total, what)` before each mesh's views are rendered and before the
+    forest is fitted (the last of `total` steps)."""
     from perception.object_classifier import ObjectClassifier, ObjectModel, view_descriptors
     from perception.render_views import ViewSettings
 
     view_settings = ViewSettings(views=views)
     esf_settings = EsfSettings()
     X, y = [], []
-    for k, (label, mesh) in enumerate(builtin_meshes(instances)):
+    meshes = builtin_meshes(instances)
+    for k, (label, mesh) in enumerate(meshes):
         if progress is not None:
-            progress(mesh.name)
+            progress(k, len(meshes) + 1, mesh.name)
         seeded = ViewSettings(**{**asdict(view_settings), "seed": k})
         features, _ = view_descriptors(mesh, seeded, esf_settings, size_m=None)
         X.append(features)
         y += [label] * len(features)
+    if progress is not None:
+        progress(len(meshes), len(meshes) + 1, "fitting the forest")
     classifier = ObjectClassifier().fit(np.concatenate(X), np.array(y))
     training_hash = builtin_training_hash(instances, views)
     return ObjectModel(classifier, esf_settings, view_settings, training_hash)

@@ -13,6 +13,7 @@ from collections.abc import Callable, Mapping
 from facedb import FaceDBError, validate_name
 from hardware.frame_feed import Subscription
 from hardware.protocols import DeviceError
+from states.background_model import ModelNotReady
 from states.classify_object import ClassifyObject, FindObject
 from states.follow_face import FollowFace
 from states.frame_clock import FrameClock, FrameSynchronisedDepth
@@ -51,10 +52,12 @@ def classify(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Ru
     def run(cancelled: threading.Event) -> str | None:
         if robot.depth is None or robot.objects is None:
             raise DeviceError("depth camera", "none is configured", fix="set objects.depth")
+        try:
+            model = robot.objects.model()
+        except ModelNotReady:
+            return say(robot.language, "still_learning_objects")
         clock = FrameClock(frames, cancelled, start=robot.clock.now())
-        look = ClassifyObject(
-            FrameSynchronisedDepth(robot.depth, clock), robot.objects.model(), head=robot.head
-        )
+        look = ClassifyObject(FrameSynchronisedDepth(robot.depth, clock), model, head=robot.head)
         if "object" not in slots:
             answer = look.look(cancelled)
             return answer.sentence(robot.language) if answer is not None else None

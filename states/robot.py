@@ -14,29 +14,13 @@ from hardware.depth_protocol import DepthCamera
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import Camera, Clock, DeviceError, HeadPose, PanTiltHead, Speaker
 from perception.face_detector import FaceDetector
+from states.background_model import BackgroundModel
 from states.follow_face import FollowSettings, FollowStep
 from states.head_control import CameraGeometry, GoalSender
 from states.people import People
 
 # A head whose position has not changed for this long is not going to reach its goal.
 STALL_S = 0.5
-
-
-class LazyModel:
-    """A model loaded (or trained) on first use and kept: `model()`."""
-
-    def __init__(self, load: Callable[[], object]):
-        self._load = load
-        self._model = None
-
-    def model(self):
-        if self._model is None:
-            self._model = self._load()
-        return self._model
-
-    def loaded(self):
-        """The model if it has been loaded, else None (without loading it)."""
-        return self._model
 
 
 class WallClock:
@@ -63,7 +47,7 @@ class Robot:
     park_pose: HeadPose = HeadPose(0.0, -20.0)
     on_follow_step: Callable[[FollowStep], None] | None = None
     depth: DepthCamera | None = None  # for "what is this"
-    objects: LazyModel | None = None  # the object classifier, loaded (or trained) at start
+    objects: BackgroundModel | None = None  # the object classifier, made ready from start on
     people: People | None = None  # the face database and its recogniser
     language: str = "en"  # of the replies
     goals: GoalSender | None = None  # live heads: goals sent at a fixed rate by its thread
@@ -84,7 +68,8 @@ class Robot:
         if self.depth is not None:
             checks.append(("depth camera", self._check_depth))
         if self.objects is not None:
-            checks.append(("object model", self.objects.model))
+            # in the background (or, for a session nobody watches, waited for here)
+            checks.append(("object model", self._check_objects))
         if self.people is not None:
             checks.append(("face database", self.people.load))
         for name, check in checks:
@@ -106,6 +91,11 @@ class Robot:
                 f"gives {w}x{h} frames, configured for {self.camera.width}x{self.camera.height}",
                 fix="set camera.width and camera.height to the camera's size",
             )
+
+    def _check_objects(self) -> None:
+        self.objects.start()
+        if self.objects.loaded() is not None or not self.objects.background:
+            self.objects.model()  # a model that failed to load is a problem at start
 
     def _check_depth(self) -> None:
         self.depth.open()

@@ -129,7 +129,7 @@ def test_the_object_models_classes_join_the_grammar_once_it_is_loaded(tmp_path):
     from perception.object_classifier import ObjectClassifier, ObjectModel
     from perception.render_views import ViewSettings
     from states.chart import EvaChart
-    from states.robot import LazyModel
+    from states.background_model import BackgroundModel
 
     config = Config()
     set_value(config, "objects.depth", "none")
@@ -141,11 +141,11 @@ def test_the_object_models_classes_join_the_grammar_once_it_is_loaded(tmp_path):
     )
     session.chart = EvaChart(built.robot)
     # a model that is loaded when first asked for (the chart's start loads a configured one)
-    built.robot.objects = LazyModel(
-        lambda: ObjectModel(classifier, EsfSettings(), ViewSettings(), "test")
+    built.robot.objects = BackgroundModel(
+        lambda progress: ObjectModel(classifier, EsfSettings(), ViewSettings(), "test")
     )
     assert session._listening().parse("find the teapot") is None  # not loaded yet
-    built.robot.objects.model()
+    assert built.robot.objects.wait(timeout=10)
     found = session._listening().parse("find the teapot")
     assert found is not None and found.slots == {"object": "teapot"}
     assert session._listening().parse("find the mug").slots == {"object": "mug"}  # still known

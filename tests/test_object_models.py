@@ -62,11 +62,15 @@ def test_a_model_of_an_older_format_asks_to_be_trained_again(tmp_path):
 
 def test_default_model_is_trained_once_then_loaded_from_the_data_dir(tmp_path):
     trained = []
-    first = default_model(tmp_path, instances=1, views=1, progress=trained.append)
-    assert first.classes == tuple(sorted(CLASSES)) and len(trained) == len(CLASSES)
-    again = default_model(tmp_path, instances=1, views=1, progress=trained.append)
-    assert len(trained) == len(CLASSES)  # nothing re-rendered: the cache was used
+    progress = lambda done, total, what: trained.append((done, total, what))  # noqa: E731
+    first = default_model(tmp_path, instances=1, views=1, progress=progress)
+    steps = len(CLASSES) + 1  # a step per mesh, then the forest
+    assert first.classes == tuple(sorted(CLASSES)) and len(trained) == steps
+    assert [t[:2] for t in trained] == [(k, steps) for k in range(steps)]
+    assert trained[-1][2] == "fitting the forest"
+    again = default_model(tmp_path, instances=1, views=1, progress=progress)
+    assert len(trained) == steps  # nothing re-rendered: the cache was used
     assert again.training_hash == first.training_hash
     (tmp_path / "objects" / "default.skops").write_bytes(b"garbage")
-    rebuilt = default_model(tmp_path, instances=1, views=1, progress=trained.append)
-    assert len(trained) == 2 * len(CLASSES) and rebuilt.classes == first.classes
+    rebuilt = default_model(tmp_path, instances=1, views=1, progress=progress)
+    assert len(trained) == 2 * steps and rebuilt.classes == first.classes

@@ -126,11 +126,13 @@ def model_path(args: argparse.Namespace) -> Path:
 
 def object_model(args: argparse.Namespace) -> ObjectModel:
     """--model, else the model `eva objects train` saved, else the built-in default."""
-    return load_object_model(
-        getattr(args, "model", None) or "",
-        data_dir(args.data_dir),
-        progress=_progress("training built-in"),
-    )
+    from app.progress import TerminalBar
+
+    bar = TerminalBar("training the built-in object model")
+    try:
+        return load_object_model(getattr(args, "model", None) or "", data_dir(args.data_dir), bar)
+    finally:
+        bar.finish()
 
 
 def _progress(what: str):

@@ -29,7 +29,9 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 from collections.abc import Callable, Iterable
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -173,8 +175,10 @@ class WhisperRecognizer:
         self._start = self._start_sequence(whisper, tokenizer)
         self._features = FeatureExtractor(feature_size=whisper.n_mels)
         self._whisper = whisper
+        # The silence tail takes a second to encode: it is done beside whatever the caller
+        # does next (a session builds its world meanwhile) and waited for at the first decode.
         silence = self._mel(np.zeros(int(MAX_S * SAMPLE_RATE), np.float32), int(MAX_S * 100))
-        self._silence = self._encode(silence)
+        self._silence = _in_background(lambda: self._encode(silence), "whisper-silence")
         self.set_language(self.language)
         log.info("whisper: %s loaded (%s)", path, "multilingual" if self._multilingual else "en")
 
@@ -235,7 +239,8 @@ class WhisperRecognizer:
         frames = min(int(MAX_S * 100), 100 * int(np.ceil(len(audio) / SAMPLE_RATE + PAD_S)))
         states = self._encode(self._mel(audio, frames))
         if states.shape[1] < CONTEXT_FRAMES:
-            states = np.concatenate([states, self._silence[:, states.shape[1] : CONTEXT_FRAMES]], 1)
+            tail = self._silence.result()[:, states.shape[1] : CONTEXT_FRAMES]
+            states = np.concatenate([states, tail], 1)
         return states, len(audio) / SAMPLE_RATE
 
     def prompted(self, states: np.ndarray, seconds: float) -> tuple[list[Hypothesis], float]:
@@ -357,3 +362,17 @@ def _first_seconds(chunks: Iterable[np.ndarray], seconds: float) -> np.ndarray:
             kept.append(piece)
             size += len(piece)
     return np.concatenate(kept) if kept else np.zeros(0, np.int16)
+
+
+def _in_background(work: Callable[[], np.ndarray], name: str) -> Future:
+    """`work()` in a daemon thread; its result (or its error) from the future."""
+    future: Future = Future()
+
+    def run() -> None:
+        try:
+            future.set_result(work())
+        except BaseException as error:  # noqa: BLE001 - raised again by result()
+            future.set_exception(error)
+
+    threading.Thread(target=run, name=name, daemon=True).start()
+    return future

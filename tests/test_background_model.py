@@ -1,0 +1,155 @@
+"""The object model made ready in the background: the head is live while it trains,
+"what is this" meanwhile says Eva is still learning, a failure is said where it is asked,
+and `eva demo --dashboard` serves its camera and chart while the model still trains."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from app.config import Config, set_value
+from app.devices import build, session_language
+from app.object_models import default_model
+from app.schedule import CommandSchedule
+from app.session import SimulatedSession
+from perception.object_classifier import ModelError
+from speech.command_file import TimedCommand
+from states.background_model import BackgroundModel, ModelNotReady
+
+
+def gated(result, gate: threading.Event, steps: int = 3):
+    """A load that reports its first step, then waits for `gate` before the rest."""
+
+    def load(progress):
+        progress(0, steps, "first")
+        if not gate.wait(30):
+            raise TimeoutError("the test never opened the gate")
+        for k in range(1, steps):
+            progress(k, steps, f"step {k}")
+        return result
+
+    return load
+
+
+def test_the_model_is_not_ready_until_loaded_and_watchers_hear_every_step():
+    gate, heard = threading.Event(), []
+    model = BackgroundModel(gated("the model", gate))
+    model.watch(lambda done, total, what, finished: heard.append((done, total, what, finished)))
+    model.start()
+    time.sleep(0.05)
+    with pytest.raises(ModelNotReady, match=r"still being prepared \(0 of 3\)") as raised:
+        model.model()
+    assert (raised.value.done, raised.value.total) == (0, 3)
+    assert model.loaded() is None and model.error is None
+    gate.set()
+    assert model.wait(10)
+    assert model.model() == "the model" and model.loaded() == "the model"
+    assert [h[0] for h in heard] == [0, 1, 2, 2] and heard[-1][3] is True
+    assert [h[3] for h in heard[:-1]] == [False, False, False]
+
+
+def test_a_failed_load_is_raised_where_the_model_is_asked_for():
+    def load(progress):
+        raise ModelError("mine.skops: no such model file")
+
+    model = BackgroundModel(load)
+    finished = []
+    model.watch(lambda *args: finished.append(args[3]))
+    assert model.wait(10) and finished == [True]
+    assert isinstance(model.error, ModelError)
+    with pytest.raises(ModelError, match="mine.skops"):
+        model.model()
+    assert model.loaded() is None
+
+
+def test_a_session_nobody_watches_waits_for_the_model_at_start():
+    model = BackgroundModel(lambda progress: time.sleep(0.3) or "ready", background=False)
+    model.start()
+    assert model.loaded() == "ready"
+
+
+def _simulated(tmp_path, objects: BackgroundModel, script: list[tuple[float, str]]):
+    config = Config()
+    set_value(config, "speaker.kind", "transcript")
+    built = build(config, simulated=True, data=tmp_path / "data")
+    built.robot.objects = objects
+    schedule = CommandSchedule([TimedCommand(t, text, i + 1) for i, (t, text) in enumerate(script)])
+    session = SimulatedSession(built.robot, built.world, session_language(config), schedule)
+    chart = session.run()
+    return built.robot.speaker.transcript, chart
+
+
+def test_what_is_this_before_the_model_is_ready_says_so_and_after_it_answers(tmp_path):
+    gate = threading.Event()
+    trained = default_model(tmp_path / "models", instances=1, views=2)
+    objects = BackgroundModel(gated(trained, gate))  # a watched session: in the background
+    script = [(0.5, "look down"), (2.0, "what is this"), (6.0, "goodbye")]
+    transcript, chart = _simulated(tmp_path, objects, script)
+    assert "I am still learning the objects, ask me again in a moment." in transcript
+    assert chart.problems == []  # not ready is no problem: it is an answer
+    gate.set()
+    assert objects.wait(10)
+    transcript, _ = _simulated(tmp_path, objects, script)
+    assert not any("still learning" in line for line in transcript)
+    assert any(line.startswith(("This is a", "I can't find")) for line in transcript)
+
+
+def _get(url: str) -> bytes:
+    with urllib.request.urlopen(url, timeout=2) as answer:
+        return answer.read()
+
+
+def test_demo_dashboard_serves_camera_and_chart_while_the_model_still_trains(tmp_path):
+    """The real server of `eva demo --dashboard` on an empty data directory: the camera
+    view and the chart are served while the object model is still being trained."""
+    data = tmp_path / "empty-data"
+    data.mkdir()
+    port = 18000 + os.getpid() % 1000
+    eva = Path(sys.executable).with_name("eva")
+    started = time.monotonic()
+    process = subprocess.Popen(
+        [str(eva), "demo", "--dashboard", "--port", str(port), "--data-dir", str(data)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    base = f"http://127.0.0.1:{port}"
+    try:
+        alive = None
+        while alive is None and time.monotonic() - started < 60 and process.poll() is None:
+            try:
+                page = json.loads(_get(base + "/api/dashboard"))
+                frame = _get(base + "/frame.jpg") if page["frame_index"] >= 0 else b""
+            except OSError:
+                time.sleep(0.1)
+                continue
+            if frame.startswith(b"\xff\xd8") and page["jobs"]:
+                alive = (time.monotonic() - started, page)
+            time.sleep(0.1)
+        assert alive is not None, "no camera frame while the model trained"
+        seconds, page = alive
+        job = page["jobs"][0]
+        assert job["name"] == "preparing the object model" and job["done"] < job["total"]
+        chart = _get(base + f"/chart.svg?state={page['status']['state']}").decode()
+        assert "<svg" in chart and f"<title>{page['status']['state']}</title>" in chart
+        print(f"camera and chart served {seconds:.1f} s after start, model at {job}")
+        request = urllib.request.Request(
+            base + "/api/command",
+            data=json.dumps({"text": "goodbye"}).encode(),
+            headers={"Content-Type": "application/json"},
+        )
+        urllib.request.urlopen(request, timeout=2).read()
+        assert process.wait(30) == 0
+    finally:
+        if process.poll() is None:
+            process.kill()
+        process.wait()
+    assert not (data / "objects" / "default.skops").exists()  # training was left, not saved
