@@ -139,10 +139,10 @@ def measure_pipeline(
     `alongside`, if given, runs in a thread of its own while the loop is measured (e.g.
     speech decoding) until the event it is handed is set; its figures join the result.
     """
+    from geometry import Pinhole
     from hardware.sim import SimulatedCamera, walk_scenario
     from perception.face_detector import FaceDetector
     from states.follow_face import FollowFace, FollowSettings
-    from states.head_control import CameraGeometry
 
     world = walk_scenario(seed)
     camera = SimulatedCamera(world, 640, 480)
@@ -154,7 +154,7 @@ def measure_pipeline(
     meter = PipelineMeter()
     follow = FollowFace(
         head,
-        CameraGeometry(camera.width, camera.height, camera.fov_deg),
+        Pinhole.from_fov(camera.width, camera.height, camera.fov_deg),
         FaceDetector(),
         feed.subscribe(),
         FollowSettings(background_scan=True),

@@ -13,20 +13,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from geometry import Pinhole
 from perception.meshes import Mesh
 from perception.pointcloud import Cloud
-
-
-@dataclass(frozen=True)
-class Intrinsics:
-    """Pinhole camera (pixels); the defaults are a Kinect's 640x480 depth camera."""
-
-    width: int = 640
-    height: int = 480
-    fx: float = 525.0
-    fy: float = 525.0
-    cx: float = 319.5
-    cy: float = 239.5
 
 
 @dataclass(frozen=True)
@@ -79,7 +68,7 @@ def sample_surface(mesh: Mesh, count: int, rng: np.random.Generator) -> np.ndarr
 
 
 def splat_depth(
-    points_cam: np.ndarray, intrinsics: Intrinsics, tolerance_m: float = 0.01
+    points_cam: np.ndarray, intrinsics: Pinhole, tolerance_m: float = 0.01
 ) -> np.ndarray:
     """Per pixel (H x W) the index of the sample the camera sees there, -1 where none.
 
@@ -93,8 +82,7 @@ def splat_depth(
     owner = np.full((k.height, k.width), -1)
     z = points_cam[:, 2]
     index = np.flatnonzero(z > 0.05)
-    u = np.floor(k.fx * points_cam[index, 0] / z[index] + k.cx + 0.5).astype(np.int64)
-    v = np.floor(k.fy * points_cam[index, 1] / z[index] + k.cy + 0.5).astype(np.int64)
+    u, v = (np.floor(c + 0.5).astype(np.int64) for c in k.project(points_cam[index]))
     inside = (u >= 0) & (u < k.width) & (v >= 0) & (v < k.height)
     index, u, v = index[inside], u[inside], v[inside]
     if len(index) == 0:
@@ -127,7 +115,7 @@ def kinect_noise(points_cam: np.ndarray, rng: np.random.Generator) -> np.ndarray
 
 
 def render_views(
-    mesh: Mesh, settings: ViewSettings | None = None, intrinsics: Intrinsics | None = None
+    mesh: Mesh, settings: ViewSettings | None = None, intrinsics: Pinhole | None = None
 ) -> list[Cloud]:
     """Partial clouds (camera frame, metres) of a mesh in resting pose (standing on z = 0).
 
@@ -135,7 +123,7 @@ def render_views(
     the upper hemisphere, each at a random tabletop distance.
     """
     settings = settings or ViewSettings()
-    intrinsics = intrinsics or Intrinsics()
+    intrinsics = intrinsics or Pinhole()
     rng = np.random.default_rng(settings.seed)
     surface = sample_surface(mesh, settings.surface_samples, rng)
     # flat objects (a knife lying down) keep their upper three quarters at least

@@ -13,13 +13,14 @@ from dataclasses import dataclass
 
 import cv2
 
+from geometry import Pinhole
 from hardware.frame_feed import Subscription
 from hardware.protocols import Frame, HeadPose, PanTiltHead
 from perception.face_detector import FaceDetector
 from perception.geometry import Detection
 from perception.multi_tracker import MultiTracker, NameOf
 from perception.tracker import Track
-from states.head_control import CameraGeometry, GoalSender, HeadController, SearchScan
+from states.head_control import GoalSender, HeadController, SearchScan
 
 
 @dataclass(frozen=True)
@@ -64,7 +65,7 @@ class FollowFace:
     def __init__(
         self,
         head: PanTiltHead,
-        geometry: CameraGeometry,
+        geometry: Pinhole,
         detector: FaceDetector,
         frames: Subscription,
         settings: FollowSettings | None = None,

@@ -1,58 +1,19 @@
 """Turning pixel errors into pan/tilt goals, and the search scan when no face is seen.
 
-Pinhole geometry: a point at horizontal pixel u lies atan((cx - u) / fx) to the
-left of the optical axis, with fx = (W / 2) / tan(hfov / 2); pan is positive to
-the left and tilt positive up, so a face left of / above the centre raises pan / tilt.
+Pinhole geometry (geometry.Pinhole): a point at horizontal pixel u lies
+atan((cx - u) / fx) to the left of the optical axis, with fx = (W / 2) / tan(hfov / 2);
+pan is positive to the left and tilt positive up, so a face left of / above the
+centre raises pan / tilt.
 """
 
 from __future__ import annotations
 
-import math
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
+from geometry import Pinhole
 from hardware.protocols import DeviceError, HeadPose, JointLimits, PanTiltHead
-
-
-@dataclass(frozen=True)
-class CameraGeometry:
-    """Image size and field of view of the camera on the head."""
-
-    width: int
-    height: int
-    fov_deg: tuple[float, float]
-
-    @property
-    def fx(self) -> float:
-        return (self.width / 2.0) / math.tan(math.radians(self.fov_deg[0]) / 2.0)
-
-    @property
-    def fy(self) -> float:
-        return (self.height / 2.0) / math.tan(math.radians(self.fov_deg[1]) / 2.0)
-
-    def angles_of(self, u: float, v: float) -> tuple[float, float]:
-        """Degrees left of and above the optical axis at which pixel (u, v) lies."""
-        return (
-            math.degrees(math.atan((self.width / 2.0 - u) / self.fx)),
-            math.degrees(math.atan((self.height / 2.0 - v) / self.fy)),
-        )
-
-    def pixel_of(self, left_deg: float, up_deg: float) -> tuple[float, float]:
-        """Pixel at which a direction left_deg left of and up_deg above the axis appears."""
-        return (
-            self.width / 2.0 - self.fx * math.tan(math.radians(left_deg)),
-            self.height / 2.0 - self.fy * math.tan(math.radians(up_deg)),
-        )
-
-    def shift_for_turn(
-        self, u: float, v: float, d_pan: float, d_tilt: float
-    ) -> tuple[float, float]:
-        """How far pixel (u, v) moves in the image when the head turns by (d_pan, d_tilt)."""
-        left, up = self.angles_of(u, v)
-        nu, nv = self.pixel_of(left - d_pan, up - d_tilt)
-        return nu - u, nv - v
 
 
 class HeadController:
@@ -60,7 +21,7 @@ class HeadController:
 
     def __init__(
         self,
-        geometry: CameraGeometry,
+        geometry: Pinhole,
         limits: JointLimits,
         deadband: float = 0.03,
         lead_s: float = 0.1,
@@ -81,10 +42,7 @@ class HeadController:
         u = target[0] + velocity[0] * self.lead_s
         v = target[1] + velocity[1] * self.lead_s
         g = self.geometry
-        if (
-            abs(u - g.width / 2.0) <= self.deadband * g.width
-            and abs(v - g.height / 2.0) <= self.deadband * g.height
-        ):
+        if abs(u - g.cx) <= self.deadband * g.width and abs(v - g.cy) <= self.deadband * g.height:
             return None
         left, up = g.angles_of(u, v)
         return self.limits.clamp(HeadPose(pan=pose.pan + left, tilt=pose.tilt + up))

@@ -10,13 +10,14 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from geometry import Pinhole
 from hardware.depth_protocol import DepthCamera
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import Camera, Clock, DeviceError, HeadPose, PanTiltHead, Speaker
 from perception.face_detector import FaceDetector
 from states.background_model import BackgroundModel
 from states.follow_face import FollowSettings, FollowStep
-from states.head_control import CameraGeometry, GoalSender
+from states.head_control import GoalSender
 from states.people import People
 
 # A head whose position has not changed for this long is not going to reach its goal.
@@ -53,8 +54,8 @@ class Robot:
     goals: GoalSender | None = None  # live heads: goals sent at a fixed rate by its thread
 
     @property
-    def geometry(self) -> CameraGeometry:
-        return CameraGeometry(self.camera.width, self.camera.height, self.camera.fov_deg)
+    def geometry(self) -> Pinhole:
+        return Pinhole.from_fov(self.camera.width, self.camera.height, self.camera.fov_deg)
 
     def check(self) -> list[str]:
         """Open every device and see that it answers; one message per device that fails."""

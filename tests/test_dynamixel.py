@@ -5,6 +5,7 @@ import time
 import numpy as np
 import pytest
 
+from geometry import Pinhole
 from hardware.dynamixel import MODELS, DynamixelHead, JointConfig
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import DeviceError, Frame, HeadPose
@@ -12,7 +13,6 @@ from hardware.sim.dynamixel_bus import EmulatedBus
 from hardware.sim.scenarios import astronaut_face
 from perception.face_detector import FaceDetector
 from states.follow_face import FollowFace
-from states.head_control import CameraGeometry
 
 BUSES = [(1, "AX-12A"), (2, "XL430-W250")]
 
@@ -117,7 +117,7 @@ def test_unplugged_servo_mid_follow_raises_to_the_chart_and_torque_goes_off(bus_
     image[60 : 60 + face.shape[0], 60 : 60 + face.shape[1]] = face
     feed = FrameFeed()
     follow = FollowFace(
-        head, CameraGeometry(640, 480, (58.0, 45.0)), FaceDetector(), feed.subscribe()
+        head, Pinhole.from_fov(640, 480, (58.0, 45.0)), FaceDetector(), feed.subscribe()
     )
     goals = [follow.step(Frame(i / 30, image, i)).goal for i in range(6)]
     assert any(g is not None and g.pan > 0 for g in goals)  # the face is up left: turn left

@@ -4,10 +4,11 @@ import time
 
 import pytest
 
+from geometry import Pinhole
 from hardware.protocols import DeviceError, HeadPose, JointLimits
-from states.head_control import CameraGeometry, GoalSender, HeadController, SearchScan
+from states.head_control import GoalSender, HeadController, SearchScan
 
-GEOMETRY = CameraGeometry(640, 480, (58.0, 45.0))
+GEOMETRY = Pinhole.from_fov(640, 480, (58.0, 45.0))
 LIMITS = JointLimits(-90, 90, -30, 30)
 
 

@@ -1,11 +1,11 @@
 """A face on a poster and a walking person: the followed estimate never jumps to the poster."""
 
+from geometry import Pinhole
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import HeadPose
 from hardware.sim import POSTER_NAME, SimulatedCamera, SimulatedHead, poster_scenario
 from perception.face_detector import FaceDetector
 from states.follow_face import FollowFace
-from states.head_control import CameraGeometry
 
 FPS = 30.0
 SECONDS = 12.0  # the person walks from azimuth -30 past the poster (azimuth 20) to 40
@@ -22,7 +22,7 @@ def test_followed_face_never_jumps_to_the_poster_while_the_person_is_visible():
     head.set_torque(True)
     follow = FollowFace(
         head,
-        CameraGeometry(camera.width, camera.height, camera.fov_deg),
+        Pinhole.from_fov(camera.width, camera.height, camera.fov_deg),
         FaceDetector(),
         FrameFeed().subscribe(),
     )

@@ -1,6 +1,6 @@
 """A simulated camera on the head: renders the room and the people from the head's true pose.
 
-Rendering follows the pinhole model of `world.Pinhole` exactly: the background
+Rendering follows the pinhole model of `geometry.Pinhole` exactly: the background
 is the panorama resampled through it, each face is placed on its ground-truth
 box, then come a slow lighting drift and seeded sensor noise.
 """
@@ -13,6 +13,7 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from geometry import Pinhole
 from hardware.protocols import DeviceError, Frame, HeadPose
 from hardware.sim.world import (
     FACE_BOX_IN_IMAGE,
@@ -20,7 +21,6 @@ from hardware.sim.world import (
     FACE_WIDTH_M,
     FaceTruth,
     Person,
-    Pinhole,
     World,
 )
 
@@ -48,7 +48,7 @@ class SimulatedCamera:
         self.world = world
         self.width, self.height = width, height
         self.fov_deg = fov_deg
-        self.pinhole = Pinhole(width, height, fov_deg)
+        self.pinhole = Pinhole.from_fov(width, height, fov_deg)
         self.seed = world.seed if seed is None else seed
         self._open = False
         self._index = 0

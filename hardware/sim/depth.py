@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from geometry import Pinhole
 from hardware.depth_protocol import DepthFrame
 from hardware.protocols import DeviceError, HeadPose
 
@@ -45,16 +46,6 @@ class TableScene:
     table_rgb: tuple[int, int, int] = (150, 120, 90)
 
 
-@dataclass(frozen=True)
-class DepthIntrinsics:
-    width: int = 640
-    height: int = 480
-    fx: float = 525.0
-    fy: float = 525.0
-    cx: float = 319.5
-    cy: float = 239.5
-
-
 def head_rotation(pose: HeadPose) -> np.ndarray:
     """World-to-camera rotation (rows: right, down, forward) for a head pose."""
     p, t = math.radians(pose.pan), math.radians(pose.tilt)
@@ -71,7 +62,7 @@ class SimulatedDepthCamera:
         scene: TableScene,
         pose: Callable[[], HeadPose],
         now: Callable[[], float] = lambda: 0.0,
-        intrinsics: DepthIntrinsics | None = None,
+        intrinsics: Pinhole | None = None,
         noise: bool = True,
         seed: int = 0,
         name: str = "simulated depth camera",
@@ -79,7 +70,7 @@ class SimulatedDepthCamera:
         self.scene = scene
         self.pose = pose
         self.now = now
-        self.intrinsics = intrinsics or DepthIntrinsics()
+        self.intrinsics = intrinsics or Pinhole()
         self.noise = noise
         self.name = name
         self._rng = np.random.default_rng(seed)
@@ -87,7 +78,7 @@ class SimulatedDepthCamera:
         self._count = 0
         k = self.intrinsics
         u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
-        self._rays = np.stack([(u - k.cx) / k.fx, (v - k.cy) / k.fy, np.ones(u.shape)], axis=-1)
+        self._rays = np.stack([*k.rays(u, v), np.ones(u.shape)], axis=-1)
         self._world = [self._placed(o) for o in scene.objects]
 
     def open(self) -> None:
@@ -142,8 +133,7 @@ class SimulatedDepthCamera:
         z = cam[:, 2]
         front = z > 0.1
         cam, z = cam[front], z[front]
-        u = np.floor(k.fx * cam[:, 0] / z + k.cx + 0.5).astype(np.int64)
-        v = np.floor(k.fy * cam[:, 1] / z + k.cy + 0.5).astype(np.int64)
+        u, v = (np.floor(c + 0.5).astype(np.int64) for c in k.project(cam))
         inside = (u >= 0) & (u < k.width) & (v >= 0) & (v < k.height)
         if not inside.any():
             return

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from geometry import Pinhole
 from hardware.protocols import HeadPose
 from hardware.sim.head import SimulatedHead
 from hardware.sim.panorama import Panorama, make_panorama
@@ -98,50 +99,18 @@ class FaceTruth:
     distance_m: float = 0.0
 
 
-@dataclass(frozen=True)
-class Pinhole:
-    """The camera model shared by the renderer and the ground truth."""
-
-    width: int
-    height: int
-    fov_deg: tuple[float, float]
-
-    @property
-    def fx(self) -> float:
-        return (self.width / 2) / math.tan(math.radians(self.fov_deg[0] / 2))
-
-    @property
-    def fy(self) -> float:
-        return (self.height / 2) / math.tan(math.radians(self.fov_deg[1] / 2))
-
-    @property
-    def cx(self) -> float:
-        return self.width / 2
-
-    @property
-    def cy(self) -> float:
-        return self.height / 2
-
-    def u_of(self, daz: float) -> float:
-        """Image column of a direction daz degrees left of the optical axis."""
-        return self.cx - self.fx * _tan_deg(daz)
-
-    def v_of(self, delev: float) -> float:
-        """Image row of a direction delev degrees above the optical axis."""
-        return self.cy - self.fy * _tan_deg(delev)
-
-    def face_box(
-        self, daz: float, delev: float, distance_m: float
-    ) -> tuple[float, float, float, float]:
-        """The box of a face whose centre is at (daz, delev) relative to the optical axis."""
-        half_w = math.degrees(math.atan(FACE_WIDTH_M / 2 / distance_m))
-        half_h = math.degrees(math.atan(FACE_HEIGHT_M / 2 / distance_m))
-        return (
-            self.u_of(daz + half_w),
-            self.v_of(delev + half_h),
-            self.u_of(daz - half_w),
-            self.v_of(delev - half_h),
-        )
+def face_box(
+    pinhole: Pinhole, daz: float, delev: float, distance_m: float
+) -> tuple[float, float, float, float]:
+    """The box of a face whose centre is at (daz, delev) relative to the optical axis."""
+    half_w = math.degrees(math.atan(FACE_WIDTH_M / 2 / distance_m))
+    half_h = math.degrees(math.atan(FACE_HEIGHT_M / 2 / distance_m))
+    return (
+        pinhole.u_of(daz + half_w),
+        pinhole.v_of(delev + half_h),
+        pinhole.u_of(daz - half_w),
+        pinhole.v_of(delev - half_h),
+    )
 
 
 class World:
@@ -183,7 +152,7 @@ class World:
         self, pose: HeadPose, width: int, height: int, fov_deg: tuple[float, float]
     ) -> list[FaceTruth]:
         """Every face at the current time as seen from pose, in the order of `people`."""
-        pinhole = Pinhole(width, height, fov_deg)
+        pinhole = Pinhole.from_fov(width, height, fov_deg)
         limits = self.head.limits
         faces = []
         for person in self.people:
@@ -196,7 +165,7 @@ class World:
                 FaceTruth(
                     name=person.name,
                     center=(u, v),
-                    box=pinhole.face_box(daz, delev, place.distance_m),
+                    box=face_box(pinhole, daz, delev, place.distance_m),
                     in_view=0.0 <= u < width and 0.0 <= v < height,
                     in_reach=limits.pan_min <= az <= limits.pan_max
                     and limits.tilt_min <= place.elevation <= limits.tilt_max,
@@ -210,10 +179,3 @@ class World:
 def wrap_degrees(angle: float) -> float:
     """The same direction expressed in -180..180."""
     return (angle + 180.0) % 360.0 - 180.0
-
-
-def _tan_deg(angle: float) -> float:
-    # Directions at or beyond 90 degrees are behind the image plane: infinitely far out.
-    if abs(angle) >= 90.0:
-        return math.copysign(math.inf, angle)
-    return math.tan(math.radians(angle))
