@@ -2,7 +2,10 @@
 
 A module there defines `register(cli: Commands)` and gives every parser it adds a
 `handler(args) -> int`; `eva eval X` and `eva bench X` collect evaluations and
-benchmarks from all of them.
+benchmarks from all of them. Building the parser imports every command module, so their
+top levels import only the standard library and light modules: OpenCV, SciPy, numpy,
+the state chart and the speech engines are imported by the handlers that use them, and
+`eva --help` or `eva people list` do not wait for them.
 """
 
 from __future__ import annotations
@@ -10,16 +13,12 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import pkgutil
 import sys
 from dataclasses import dataclass
 
-from threadpoolctl import threadpool_limits
-
 import app.commands
-from app.config import ConfigError
-from hardware.protocols import DeviceError
-from speech.engines.base import EngineError
 
 EXIT_FAILED = 2
 
@@ -65,17 +64,42 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.DEBUG if getattr(args, "verbose", False) else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
     )
-    # One BLAS thread: Eva's own threads (capture, activity, listening) already fill a
-    # small CPU, and idle BLAS threads spinning beside them made segmentation 2x slower.
-    threadpool_limits(1, user_api="blas")
+    one_blas_thread()
     try:
         return args.handler(args)
-    except (ConfigError, OSError, ValueError, DeviceError, EngineError) as err:
-        print(f"eva: {err}", file=sys.stderr)
-        return EXIT_FAILED
     except KeyboardInterrupt:
         print("eva: interrupted", file=sys.stderr)
         return 130
+    except Exception as err:
+        if not isinstance(err, _answered_errors()):
+            raise
+        print(f"eva: {err}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+def one_blas_thread() -> None:
+    """One BLAS thread: Eva's own threads (capture, activity, listening) already fill a
+    small CPU, and idle BLAS threads spinning beside them made segmentation 2x slower.
+
+    The variables reach the BLAS libraries numpy and SciPy load later (the handlers import
+    them); threadpoolctl limits those already loaded (main called in a process that has).
+    """
+    for variable in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS"):
+        os.environ[variable] = "1"
+    if "numpy" in sys.modules:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(1, user_api="blas")
+
+
+def _answered_errors() -> tuple[type[Exception], ...]:
+    """The errors `eva` answers with one line instead of a traceback: bad input, files,
+    devices, engines. Imported once one is raised, as their modules load numpy."""
+    from app.config import ConfigError
+    from hardware.protocols import DeviceError
+    from speech.engines.base import EngineError
+
+    return (ConfigError, OSError, ValueError, DeviceError, EngineError)
 
 
 if __name__ == "__main__":

@@ -18,9 +18,10 @@ import unicodedata
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cv2
-import numpy as np
+if TYPE_CHECKING:  # imported where images are coded: `eva people list` needs neither
+    import numpy as np
 
 FILE_NAME = "faces.sqlite3"
 MAX_NAME = 40
@@ -164,6 +165,9 @@ class FaceDB:
 
     def faces(self, name: str | None = None) -> tuple[list[np.ndarray], list[str]]:
         """Every stored crop (of one person, or of all) and whose it is."""
+        import cv2
+        import numpy as np
+
         query = "SELECT p.name, f.png FROM faces f JOIN people p ON p.id = f.person_id"
         args: tuple = ()
         if name is not None:
@@ -271,6 +275,9 @@ class _Transaction:
 
 
 def _png(image: np.ndarray) -> bytes:
+    import cv2
+    import numpy as np
+
     if image.ndim != 2 or image.dtype != np.uint8:
         raise FaceDBError(f"face image must be a uint8 grey image, got {image.shape} {image.dtype}")
     ok, buf = cv2.imencode(".png", image)

@@ -1,4 +1,9 @@
-"""The `eva` command line: run, diagram, config show, and its answers to bad input."""
+"""The `eva` command line: run, diagram, config show, its answers to bad input, and what it
+imports before a command runs."""
+
+import os
+import subprocess
+import sys
 
 import pytest
 from eva_cli import run_eva
@@ -108,3 +113,72 @@ def _transcript(tmp_path):
     config = tmp_path / "transcript.toml"
     config.write_text('[speaker]\nkind = "transcript"\n')
     return str(config)
+
+
+# Each of these takes 0.1 to 1.5 s to import here; `eva --help` took 1.1 s with them.
+HEAVY = (
+    "numpy",
+    "cv2",
+    "scipy",
+    "sklearn",
+    "numba",
+    "trimesh",
+    "statemachine",
+    "faster_whisper",
+    "ctranslate2",
+)
+
+
+def _modules_loaded_by(code: str, env: dict | None = None) -> list[str]:
+    """The HEAVY modules a fresh interpreter has imported after running `code`."""
+    check = f"{code}\nimport sys\nprint(' '.join(m for m in {HEAVY!r} if m in sys.modules))"
+    result = subprocess.run(
+        [sys.executable, "-c", check], capture_output=True, text=True, timeout=60, env=env
+    )
+    assert result.returncode == 0, result.stderr
+    return result.stdout.split()
+
+
+def test_building_the_parser_imports_no_heavy_library():
+    assert _modules_loaded_by("import app.cli\napp.cli.make_parser()") == []
+
+
+def test_people_list_imports_neither_opencv_nor_numpy(tmp_path):
+    argv = ["people", "list", "--data-dir", str(tmp_path)]
+    code = f"from app.cli import main\nassert main({argv!r}) == 0"
+    assert _modules_loaded_by(code) == []
+
+
+def test_commands_run_with_one_blas_thread(tmp_path):
+    """main() limits BLAS for the numpy a handler imports after it, as the limit did when
+    cli.py imported numpy itself."""
+    blas = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "BLIS_NUM_THREADS", "OMP_NUM_THREADS")
+    env = {k: v for k, v in os.environ.items() if k not in blas}
+    code = (
+        "from app.cli import main\n"
+        f"assert main(['people', 'list', '--data-dir', {str(tmp_path)!r}]) == 0\n"
+        "import numpy, threadpoolctl\n"
+        "threads = [i['num_threads'] for i in threadpoolctl.threadpool_info()"
+        " if i['user_api'] == 'blas']\n"
+        "assert threads and set(threads) == {1}, threads\n"
+    )
+    assert _modules_loaded_by(code, env) == ["numpy"]
+
+
+def test_choices_written_out_in_the_parser_agree_with_their_modules():
+    from app.commands import faces_eval, head, objects, speech, tracking
+    from hardware.dynamixel import MODELS
+    from perception.face_crops import ILLUMINATION
+    from perception.multi_tracker import TRACKERS
+    from perception.object_classifier import STRETCHES
+    from perception.recognizer import METHODS
+    from perception.render_views import ViewSettings
+    from speech.commands import LANGUAGES
+
+    assert faces_eval.METHODS == METHODS
+    assert faces_eval.ILLUMINATION == ILLUMINATION
+    assert head.MODELS == tuple(MODELS)
+    assert tracking.TRACKERS == tuple(TRACKERS)
+    assert objects.STRETCHES == STRETCHES
+    assert objects.POSES == ViewSettings.poses
+    assert speech.LANGUAGES == LANGUAGES

@@ -15,15 +15,18 @@ import json
 import time
 from dataclasses import replace
 from pathlib import Path
-
-import cv2
-import numpy as np
+from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common
 from app.commands.people import IMAGE_SUFFIXES
-from perception.face_crops import ILLUMINATION, FaceCropper
-from perception.face_detector import FaceDetector
-from perception.recognizer import METHODS, PREPROCESSING, FaceRecognizer
+
+if TYPE_CHECKING:
+    import numpy as np
+
+# perception.recognizer's METHODS and perception.face_crops' ILLUMINATION, written out so
+# that building the parser imports no OpenCV; tests/test_cli.py checks they agree.
+METHODS = ("eigen", "fisher", "lbph")
+ILLUMINATION = ("none", "clahe", "tan_triggs")
 
 
 def register(cli: Commands) -> None:
@@ -45,6 +48,11 @@ def register(cli: Commands) -> None:
 
 def load_dataset(root: str | Path, detect: bool = False) -> dict[str, list[np.ndarray | None]]:
     """Crops per person (None where --detect found no face); errors name the bad file."""
+    import cv2
+
+    from perception.face_crops import FaceCropper
+    from perception.face_detector import FaceDetector
+
     root = Path(root)
     if not root.is_dir():
         raise ValueError(f"face data set {root}: not a folder")
@@ -81,6 +89,10 @@ def evaluate(
 ) -> dict:
     """Mean figures over seeds first_seed, first_seed + 1, ..., plus the confusion matrix
     of the last seed; `settings` go to FaceRecognizer as they are."""
+    import numpy as np
+
+    from perception.recognizer import PREPROCESSING, FaceRecognizer
+
     preprocessing = (
         None if illumination is None else replace(PREPROCESSING[method], illumination=illumination)
     )
@@ -133,6 +145,9 @@ def evaluate(
 
 def plot_confusion(confusion: np.ndarray, names: list[str], path: str | Path) -> None:
     """The confusion matrix as an image: rows true people, columns answers (last: rejected)."""
+    import cv2
+    import numpy as np
+
     cell = max(4, 600 // max(confusion.shape))
     rows = confusion / np.maximum(confusion.sum(axis=1, keepdims=True), 1)
     image = cv2.resize(

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import argparse
 import time
+from typing import TYPE_CHECKING
 
 from app.cli import EXIT_FAILED, Commands, add_common
-from app.config import load_config, set_value
-from app.devices import build_head
-from hardware.dynamixel import MODELS, DynamixelHead
-from hardware.protocols import DeviceError, HeadPose
+
+if TYPE_CHECKING:
+    from hardware.dynamixel import DynamixelHead
+
+# hardware.dynamixel's MODELS, written out so that building the parser imports no numpy;
+# tests/test_cli.py checks they agree.
+MODELS = ("AX-12A", "AX-18A", "XL430-W250", "XM430-W350")
 
 
 def register(cli: Commands) -> None:
@@ -30,13 +34,16 @@ def _bus_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", help="serial port (head.port, default /dev/ttyUSB0)")
     parser.add_argument("--baud", type=int, help="baud rate (head.baud, default 1000000)")
     parser.add_argument("--protocol", type=float, choices=(1.0, 2.0), help="head.protocol")
-    parser.add_argument("--model", choices=tuple(MODELS), help="servo model of both joints")
+    parser.add_argument("--model", choices=MODELS, help="servo model of both joints")
     parser.add_argument("--pan-id", type=int, help="head.pan_id (default 1)")
     parser.add_argument("--tilt-id", type=int, help="head.tilt_id (default 2)")
     add_common(parser)
 
 
 def head_from(args: argparse.Namespace) -> DynamixelHead:
+    from app.config import load_config, set_value
+    from app.devices import build_head
+
     config = load_config(args.config)
     overrides = {
         "head.kind": "dynamixel",
@@ -57,6 +64,8 @@ def head_from(args: argparse.Namespace) -> DynamixelHead:
 
 
 def _check(args: argparse.Namespace) -> int:
+    from hardware.protocols import DeviceError
+
     head = head_from(args)
     try:
         head.open()
@@ -74,6 +83,8 @@ def _check(args: argparse.Namespace) -> int:
 
 
 def _move(args: argparse.Namespace) -> int:
+    from hardware.protocols import DeviceError, HeadPose
+
     head = head_from(args)
     try:
         head.open()

@@ -9,32 +9,24 @@ import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common
-from app.object_models import load_object_model, save_model
 from app.paths import data_dir
-from hardware.depth_protocol import DepthFrame
-from perception.esf import EsfSettings, esf
-from perception.object_classifier import (
-    STRETCHES,
-    Descriptors,
-    MeshItem,
-    ObjectClassifier,
-    ObjectModel,
-    describe_dataset,
-    mesh_dataset,
-    stretched_copies,
-    train_model,
-)
-from perception.pointcloud import Cloud, read_cloud
-from perception.render_views import ViewSettings
-from perception.segmentation import object_in_front, object_iou, segment
-from states.classify_object import classify_cloud
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from hardware.depth_protocol import DepthFrame
+    from perception.object_classifier import Descriptors, MeshItem, ObjectModel
+    from perception.pointcloud import Cloud
 
 # rendering and ESF are the slow part of an evaluation: they are kept here between runs
 CACHE = Path(tempfile.gettempdir()) / "eva_object_views"
+# perception.object_classifier's STRETCHES and ViewSettings.poses' default, written out so
+# that building the parser imports no numpy or SciPy; tests/test_cli.py checks they agree.
+STRETCHES = (0.7, 1.4)
+POSES = "likeliest"
 
 
 def register(cli: Commands) -> None:
@@ -102,7 +94,7 @@ def _add_poses(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--poses",
         choices=("likeliest", "sampled"),
-        default=ViewSettings.poses,
+        default=POSES,
         help="each mesh rests in its likeliest pose (default: generalises better on the"
         " shared meshes), or each view's pose is drawn by its probability",
     )
@@ -126,6 +118,7 @@ def model_path(args: argparse.Namespace) -> Path:
 
 def object_model(args: argparse.Namespace) -> ObjectModel:
     """--model, else the model `eva objects train` saved, else the built-in default."""
+    from app.object_models import load_object_model
     from app.progress import TerminalBar
 
     bar = TerminalBar("training the built-in object model")
@@ -144,6 +137,10 @@ def _mesh_progress(item: MeshItem) -> None:
 
 
 def _train(args: argparse.Namespace) -> int:
+    from app.object_models import save_model
+    from perception.object_classifier import train_model
+    from perception.render_views import ViewSettings
+
     model = train_model(
         args.mesh_dir,
         ViewSettings(views=args.views, poses=args.poses),
@@ -157,6 +154,9 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _classify(args: argparse.Namespace) -> int:
+    from perception.pointcloud import read_cloud
+    from states.classify_object import classify_cloud
+
     cloud = read_cloud(args.cloud)
     answer = classify_cloud(cloud, object_model(args))
     if args.json:
@@ -176,6 +176,11 @@ def _classify(args: argparse.Namespace) -> int:
 
 
 def _segment(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from perception.pointcloud import read_cloud
+    from perception.segmentation import object_in_front, segment
+
     cloud = read_cloud(args.cloud)
     result = segment(cloud)
     front = object_in_front(result)
@@ -201,6 +206,9 @@ def _segment(args: argparse.Namespace) -> int:
 
 
 def _esf(args: argparse.Namespace) -> int:
+    from perception.esf import EsfSettings, esf
+    from perception.pointcloud import read_cloud
+
     cloud = read_cloud(args.cloud).finite()
     warm_up_esf()
     start = time.perf_counter()
@@ -215,6 +223,11 @@ def _esf(args: argparse.Namespace) -> int:
 
 
 def _eval_segmentation(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from perception.pointcloud import read_cloud
+    from perception.segmentation import object_iou, segment
+
     files = sorted(Path(args.clouds).glob("*.pcd"))
     scores, clouds = [], 0
     for path in files:
@@ -233,6 +246,12 @@ def _eval_segmentation(args: argparse.Namespace) -> int:
 def _eval_objects(args: argparse.Namespace) -> int:
     if args.meshes and (args.train_meshes or args.test_meshes):
         raise ValueError("give either --meshes or --train-meshes with --test-meshes, not both")
+    import numpy as np
+
+    from perception.esf import EsfSettings
+    from perception.object_classifier import describe_dataset, mesh_dataset, stretched_copies
+    from perception.render_views import ViewSettings
+
     views = ViewSettings(views=args.views, poses=args.poses)
     settings = EsfSettings()
     stretches = tuple(args.stretch)
@@ -290,6 +309,8 @@ def split(data: Descriptors, how: str, seed: int) -> tuple[np.ndarray, np.ndarra
     """Train and test row masks: `views` halves every mesh's views; `instances` puts about a
     third of each class's near-duplicate families (whole meshes) on the test side. Views of
     stretched copies train only (on the side of their family)."""
+    import numpy as np
+
     rng = np.random.default_rng(seed)
     if how == "views":
         test = np.zeros(len(data.X), bool)
@@ -309,6 +330,10 @@ def split(data: Descriptors, how: str, seed: int) -> tuple[np.ndarray, np.ndarra
 
 
 def score(train: Descriptors, train_rows, test: Descriptors, test_rows, seed: int):
+    import numpy as np
+
+    from perception.object_classifier import ObjectClassifier
+
     model = ObjectClassifier(random_state=seed, n_jobs=1)
     model.fit(train.X[train_rows], train.y[train_rows])
     truth = test.y[test_rows]
@@ -325,13 +350,18 @@ def score(train: Descriptors, train_rows, test: Descriptors, test_rows, seed: in
 
 def warm_up_esf() -> None:
     """Load (or, on a new machine, compile) the ESF's code, so timings measure only ESF."""
+    import numpy as np
+
+    from perception.esf import EsfSettings, esf
+
     esf(np.random.default_rng(0).random((100, 3)), EsfSettings(samples=10))
 
 
 def esf_ms(data: Descriptors, clouds: int = 10) -> float:
     """Mean ESF time on freshly rendered views of the data set's first mesh."""
+    from perception.esf import esf
     from perception.meshes import load_mesh, resting_pose
-    from perception.render_views import render_views
+    from perception.render_views import ViewSettings, render_views
 
     mesh = resting_pose(load_mesh(data.items[0].path))
     views = [c for c in render_views(mesh, ViewSettings(views=clouds)) if len(c) >= 50]
@@ -344,6 +374,7 @@ def esf_ms(data: Descriptors, clouds: int = 10) -> float:
 
 def confusion_plot(pairs, classes: list[str], path: str) -> None:
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -379,5 +410,7 @@ def _emit(result: dict, path: str | None) -> None:
 
 def cloud_of(frame: DepthFrame) -> Cloud:
     """A depth frame as an organised Cloud."""
+    from perception.pointcloud import Cloud
+
     colors = None if frame.colors is None else frame.colors.reshape(-1, 3)
     return Cloud(frame.points.reshape(-1, 3), colors, width=frame.width, height=frame.height)

@@ -6,15 +6,14 @@ import argparse
 import json
 import sys
 from pathlib import Path
-
-import cv2
+from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common
 from app.paths import data_dir
 from facedb import FaceDB, FaceDBError
-from facedb.store import StoredFace
-from perception.face_crops import FaceCropper
-from perception.face_detector import FaceDetector
+
+if TYPE_CHECKING:
+    from facedb.store import StoredFace
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".pgm", ".bmp", ".tif", ".tiff"}
 
@@ -75,6 +74,12 @@ def faces_from_dir(
 
     Images in which no face is found are left out and, if given, listed in `faceless`.
     """
+    import cv2
+
+    from facedb.store import StoredFace
+    from perception.face_crops import FaceCropper
+    from perception.face_detector import FaceDetector
+
     folder = Path(folder)
     if not folder.is_dir():
         raise FaceDBError(f"{folder}: not a folder")
@@ -142,6 +147,8 @@ def _rename(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
+    import cv2
+
     with _db(args) as db:
         name = db.find(args.name) or args.name
         images, _ = db.faces(args.name)

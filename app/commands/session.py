@@ -7,11 +7,13 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common
-from app.config import Config, dump_toml, load_config, set_value
-from app.demo import run_demo
-from app.runner import RunOptions, make_report, run_session
+
+if TYPE_CHECKING:
+    from app.config import Config
+    from app.runner import RunOptions
 
 
 def register(cli: Commands) -> None:
@@ -77,6 +79,8 @@ def _session_flags(parser: argparse.ArgumentParser) -> None:
 
 def config_of(args: argparse.Namespace) -> Config:
     """The configuration file of --config with the command line's overrides applied."""
+    from app.config import load_config, set_value
+
     config = load_config(args.config)
     if getattr(args, "seed", None) is not None:
         set_value(config, "sim.seed", args.seed)
@@ -84,6 +88,9 @@ def config_of(args: argparse.Namespace) -> Config:
 
 
 def _demo(args: argparse.Namespace) -> int:
+    from app.demo import run_demo
+    from app.runner import RunOptions
+
     options = RunOptions(video=args.video, report=args.report)
     _dashboard_options(options, args)
     return run_demo(config_of(args), options, spoken=not args.typed)
@@ -95,6 +102,8 @@ def _dashboard_options(options: RunOptions, args: argparse.Namespace) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from app.runner import RunOptions, run_session
+
     options = RunOptions(
         video=args.video,
         report=args.report,
@@ -110,6 +119,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from app.replay import replay
+    from app.runner import make_report
 
     started = time.perf_counter()
     session = replay(args.folder, args.data_dir)
@@ -140,6 +150,8 @@ def _soak(args: argparse.Namespace) -> int:
 
 
 def _config_show(args: argparse.Namespace) -> int:
+    from app.config import dump_toml
+
     sys.stdout.write(dump_toml(config_of(args)))
     return 0
 

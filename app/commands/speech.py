@@ -9,7 +9,10 @@ import sys
 from pathlib import Path
 
 from app.cli import Commands, add_common
-from speech.commands import LANGUAGES, command_language
+
+# speech.commands' LANGUAGES, written out so that building the parser does not import the
+# command languages; tests/test_cli.py checks they agree.
+LANGUAGES = ("en", "de")
 
 
 def register(cli: Commands) -> None:
@@ -61,6 +64,7 @@ def _engine_flags(parser: argparse.ArgumentParser) -> None:
 
 
 def _recognizer(args: argparse.Namespace):
+    from speech.commands import command_language
     from speech.engines import EngineError, make_recognizer
 
     language = command_language(args.language)

@@ -8,8 +8,10 @@ import sys
 from pathlib import Path
 
 from app.cli import Commands, add_common
-from app.tracking_eval import evaluate, plot
-from perception.multi_tracker import TRACKERS
+
+# perception.multi_tracker's TRACKERS, written out so that building the parser imports no
+# OpenCV or SciPy; tests/test_cli.py checks they agree.
+TRACKERS = ("kalman", "lk", "particle")
 
 
 def register(cli: Commands) -> None:
@@ -44,6 +46,8 @@ def register(cli: Commands) -> None:
 
 
 def _eval_tracking(args: argparse.Namespace) -> int:
+    from app.tracking_eval import evaluate, plot
+
     kinds = list(TRACKERS) if args.tracker == "all" else [args.tracker]
     sequence, scores, runs = evaluate(args.sequence, kinds)
     report = {"trackers": {kind: score.as_dict() for kind, score in scores.items()}}
