@@ -117,6 +117,7 @@ def page_json(snap: Snapshot) -> dict:
         "cpu_percent": round(snap.cpu_percent, 1),
         "frame_index": snap.frame_index,
         "jobs": [job.to_json() for job in snap.jobs],
+        "seen": None if snap.seen is None else {"label": snap.seen.label, "final": snap.seen.final},
         "heard": [entry.to_json() for entry in reversed(snap.heard)],
         "people": [
             {"name": p.name, "thumbnail": f"people/{i}.jpg" if p.thumbnail_jpeg else None}
@@ -451,13 +452,14 @@ table{border-collapse:collapse}td{padding:.1em .8em .1em 0}
 #people figure{margin:0;text-align:center}#people img{width:64px;height:64px;border-radius:4px}
 form{display:flex;gap:.5em}#command{flex:1;font-size:1em;padding:.3em}
 #result{min-height:1.2em;font-size:.9em;color:#555}
-#jobs{font-size:.9em;color:#555}#jobs progress{width:12em;vertical-align:middle;margin:0 .5em}
+#jobs,#seen{font-size:.9em;color:#555}#seen .final{color:#b26a00;font-weight:bold}
+#jobs progress{width:12em;vertical-align:middle;margin:0 .5em}
 </style></head><body>
 <header><h1>Eva</h1><span>state: <b id="state">?</b></span><span id="conn"></span></header>
 <main>
 <div>
 <section><h2>What Eva sees</h2><img id="view" src="stream.mjpg" alt="camera view">
-<div id="jobs"></div></section>
+<div id="seen"></div><div id="jobs"></div></section>
 <section><h2>Say something</h2>
 <form id="command-form"><input id="command" maxlength="200" autocomplete="off"
  placeholder="follow me, stop, look left, goodbye ..."><button>Send</button></form>
@@ -495,6 +497,8 @@ function render(d) {
   $("fps").textContent = s.fps.toFixed(1) + " fps";
   $("latency").textContent = s.latency_ms.toFixed(1) + " ms";
   $("cpu").textContent = d.cpu_percent.toFixed(0) + " %";
+  $("seen").replaceChildren(...(d.seen ? ["looking at: ",
+    el("span", d.seen.final ? "final" : "", d.seen.label)] : []));
   $("jobs").replaceChildren(...d.jobs.map(j => {
     const div = el("div", "job", j.name), bar = el("progress");
     bar.max = Math.max(j.total, 1); bar.value = j.done;

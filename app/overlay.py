@@ -1,7 +1,10 @@
 """Draws what Eva saw and decided onto a frame: detections green, Kalman estimate red (as
-in the thesis's figures), the state and the last command."""
+in the thesis's figures), the object looked at (a scan's looks thin, the answer filled in
+amber with its label), the state and the last command."""
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -12,13 +15,33 @@ from states.follow_face import FollowStep
 GREEN = (0, 200, 0)
 RED = (0, 0, 255)
 WHITE = (255, 255, 255)
+AMBER = (0, 190, 255)
+GREY = (200, 200, 200)
+
+
+@dataclass(frozen=True)
+class Sighting:
+    """An object as this frame shows it: its outline in pixels and what it was taken for.
+    `final` is the answer Eva gives; a scan's other looks are not final."""
+
+    outline: np.ndarray  # N x 2 pixel positions (x, y)
+    label: str
+    final: bool
 
 
 def annotate(
-    image: np.ndarray, state: str, last_command: str, t: float, step: FollowStep | None
+    image: np.ndarray,
+    state: str,
+    last_command: str,
+    t: float,
+    step: FollowStep | None,
+    sighting: Sighting | None = None,
 ) -> np.ndarray:
-    """A copy of `image` with the overlay; `step` is the follow result for this frame."""
+    """A copy of `image` with the overlay; `step` is the follow result for this frame,
+    `sighting` the object looked at last."""
     out = image.copy()
+    if sighting is not None:
+        _sighting(out, sighting)
     if step is not None:
         for det in step.detections:
             _box(out, det.box, GREEN, 2)
@@ -34,6 +57,21 @@ def annotate(
     if last_command:
         _text(out, f'heard: "{last_command}"', (10, 46))
     return out
+
+
+def _sighting(image: np.ndarray, sighting: Sighting) -> None:
+    outline = np.round(sighting.outline).astype(np.int32).reshape(-1, 1, 2)
+    if len(outline) < 3:
+        return
+    colour = AMBER if sighting.final else GREY
+    if sighting.final:  # the answer: the object tinted, so it stands out of the table
+        tint = image.copy()
+        cv2.fillPoly(tint, [outline], colour)
+        cv2.addWeighted(tint, 0.35, image, 0.65, 0, dst=image)
+    cv2.polylines(image, [outline], True, colour, 2 if sighting.final else 1, cv2.LINE_AA)
+    x, y = outline[:, 0, 0].min(), outline[:, 0, 1].min()
+    h, w = image.shape[:2]
+    _text(image, sighting.label, (int(np.clip(x, 5, w - 150)), int(np.clip(y - 8, 70, h - 30))))
 
 
 def _box(image: np.ndarray, box: Box, colour: tuple[int, int, int], thickness: int) -> None:

@@ -170,10 +170,8 @@ def replay(folder: str | Path, data: str | Path | None = None) -> ReplaySession:
     robot.language = config.speech.language
     if recording.depth_times:
         robot.depth = ReplayDepthCamera(recording)
-        # waited for at start, as the recorded session had it: the replay answers the same
-        robot.objects = BackgroundModel(
-            lambda progress: load_object_model(config.objects.model, data_dir(data), progress),
-            background=False,
+        robot.objects = BackgroundModel(  # waited for at start: a replay answers the same
+            lambda progress: load_object_model(config.objects.model, data_dir(data), progress)
         )
     session = ReplaySession(robot, recording, session_language(config))
     session.run()

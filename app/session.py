@@ -14,8 +14,10 @@ import logging
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from app.capture import CaptureThread, PipelineMeter
-from app.overlay import VideoSink, annotate
+from app.overlay import Sighting, VideoSink, annotate
 from app.recording import Recorder, truth_dict
 from app.report import FollowMeter
 from app.status import Person, StatusBoard, thumbnail
@@ -23,6 +25,7 @@ from hardware.protocols import Frame, HeadPose
 from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
 from states.chart import EvaChart
+from states.classify_object import ObjectAnswer
 from states.follow_face import FollowStep
 from states.head_control import GoalSender
 from states.robot import Robot
@@ -31,6 +34,8 @@ log = logging.getLogger(__name__)
 
 # After the last command, give the running activity this long before saying goodbye.
 LINGER_S = 2.0
+# An object looked at stays drawn this many frames (5 s at 30 Hz), or until the next command.
+SIGHTING_FRAMES = 150
 
 
 @dataclass
@@ -72,15 +77,44 @@ class Session:
         self._now: CommandLanguage = language
         self.chart: EvaChart | None = None
         self._step: FollowStep | None = None
+        self._seen: tuple[ObjectAnswer, bool] | None = None  # (answer, final), from the activity
+        self._seen_frames = 0  # frames it has been drawn on
         robot.on_follow_step = self._on_follow_step
+        robot.on_object_seen = self._on_object_seen
 
     def _on_follow_step(self, step: FollowStep) -> None:
         self._step = step
         if self.status is not None:
             self.status.step(step)
 
+    def _on_object_seen(self, answer: ObjectAnswer, final: bool) -> None:
+        """From the classify activity's thread: the object to draw on the coming frames."""
+        self._seen, self._seen_frames = (answer, final), 0
+
+    def _sighting(self, pose: HeadPose | None) -> Sighting | None:
+        """The object looked at last, drawn for the head's `pose` now (None: as it was seen)."""
+        seen = self._seen
+        if seen is None:
+            return None
+        answer, final = seen
+        self._seen_frames += 1
+        if self._seen_frames > SIGHTING_FRAMES or not answer.outline_deg or answer.label is None:
+            return None
+        turned = HeadPose(0.0, 0.0)
+        if pose is not None and answer.seen_from is not None:
+            turned = HeadPose(pose.pan - answer.seen_from.pan, pose.tilt - answer.seen_from.tilt)
+        geometry = self.robot.geometry
+        outline = np.array(
+            [
+                geometry.pixel_of(-right - turned.pan, -down - turned.tilt)
+                for right, down in answer.outline_deg
+            ]
+        )
+        return Sighting(outline, f"{answer.label} {round(100 * answer.probability)} %", final)
+
     def deliver(self, t: float, command: TimedCommand, source: str = "script") -> None:
         """Hand one command to the chart and note how fast a running activity let go."""
+        self._seen = None  # a new command: the last object looked at is no longer the topic
         chart = self.chart
         intent = self._listening().parse(command.text)
         self.log.commands.append(
@@ -167,11 +201,13 @@ class Session:
             self.status.state(self.chart.state_id)
             self.status.close()
 
-    def _record(self, frame, state: str) -> FollowStep | None:
+    def _record(self, frame, state: str, sighting: Sighting | None = None) -> FollowStep | None:
         step = self._step if state == "follow_face" else None
         self._step = None
         if self.video is not None:
-            self.video.write(annotate(frame.image, state, self.log.last_command, frame.t, step))
+            self.video.write(
+                annotate(frame.image, state, self.log.last_command, frame.t, step, sighting)
+            )
         return step
 
 
@@ -202,11 +238,13 @@ class LockstepSession(Session):
             frame, truths = captured
             if self.recorder is not None:
                 frame = self.recorder.frame(frame)
+            pose = self.robot.head.position()
+            sighting = self._sighting(pose)
             if self.status is not None:
-                self.status.frame(frame, chart.state_id, self.robot.head.position())
+                self.status.frame(frame, chart.state_id, pose, sighting)
             self.robot.frames.publish(frame)
             state = chart.state_id
-            self._record(frame, state)
+            self._record(frame, state, sighting)
             if self.recorder is not None:
                 self.recorder.frame_event(frame, self.robot.head.position(), state, truths)
             if state == "follow_face":
@@ -324,10 +362,12 @@ class LiveSession(Session):
         if self.recorder is not None:
             frame = self.recorder.frame(frame)
         state = self.chart.state_id
-        # No head read here: on a servo bus it is a round trip; follow steps bring the pose.
+        # No head read here: on a servo bus it is a round trip; follow steps bring the pose,
+        # and an object is drawn as it was seen (the head stands still while it looks).
+        sighting = self._sighting(None)
         if self.status is not None:
-            self.status.frame(frame, state)
-        self._record(frame, state)
+            self.status.frame(frame, state, sighting=sighting)
+        self._record(frame, state, sighting)
         if self.recorder is not None:
             self.recorder.frame_event(frame, self._last_pose or HeadPose(0.0, 0.0), state, [])
         return frame

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from app.overlay import annotate
+from app.overlay import Sighting, annotate
 from hardware.protocols import Frame, HeadPose
 from speech.command_file import CommandFileProblem, TimedCommand, iter_commands
 from speech.utterance import Intent, Utterance
@@ -100,6 +100,7 @@ class Snapshot:
     people: tuple[Person, ...]
     frame_index: int
     jobs: tuple[Job, ...] = ()
+    seen: Sighting | None = None  # the object drawn on the latest frame
 
     def status_json(self) -> dict:
         """The /api/status document, exactly the keys issue 7 names."""
@@ -138,6 +139,7 @@ class StatusBoard:
         self._latency = (0.0, 0.0)  # (when measured, ms)
         self._arrivals: deque[tuple[int, float]] = deque(maxlen=FPS_WINDOW)  # (index, time)
         self._step: FollowStep | None = None
+        self._sighting: Sighting | None = None
         self._heard: deque[Heard] = deque(maxlen=history)
         self._people: tuple[Person, ...] = ()
         self._jobs: dict[str, Job] = {}
@@ -150,12 +152,20 @@ class StatusBoard:
 
     # -- written by the session ------------------------------------------------------
 
-    def frame(self, frame: Frame, state: str, head: HeadPose | None = None) -> None:
+    def frame(
+        self,
+        frame: Frame,
+        state: str,
+        head: HeadPose | None = None,
+        sighting: Sighting | None = None,
+    ) -> None:
         """Every frame, as it is captured (before the activity gets it): the frame, the chart's
-        state, and the head's pose when reading it is cheap (a follow step brings it too)."""
+        state, the head's pose when reading it is cheap (a follow step brings it too), and
+        the object looked at, as this frame shows it."""
         now = time.perf_counter()
         with self._cond:
             self._frame = frame
+            self._sighting = sighting
             self._frame_state = self._state = state
             if head is not None:
                 self._head = head
@@ -274,6 +284,7 @@ class StatusBoard:
                 people=self._people,
                 frame_index=frame.index if frame is not None else -1,
                 jobs=tuple(self._jobs.values()),
+                seen=self._sighting,
             )
         return snap
 
@@ -304,6 +315,7 @@ class StatusBoard:
         with self._encode_lock:
             with self._cond:
                 frame, state, step = self._frame, self._frame_state, self._step
+                sighting = self._sighting
                 last = self._heard[-1].text if self._heard else ""
                 cached = self._jpeg
             if frame is None:
@@ -316,7 +328,7 @@ class StatusBoard:
                 or not 0 <= frame.index - step.frame_index < STEP_STALE_FRAMES
             ):
                 step = None
-            image = annotate(frame.image, state, last, frame.t, step)
+            image = annotate(frame.image, state, last, frame.t, step, sighting)
             ok, data = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
             if not ok:
                 return None

@@ -57,13 +57,23 @@ def classify(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Ru
         except ModelNotReady:
             return say(robot.language, "still_learning_objects")
         clock = FrameClock(frames, cancelled, start=robot.clock.now())
-        look = ClassifyObject(FrameSynchronisedDepth(robot.depth, clock), model, head=robot.head)
+        depth = FrameSynchronisedDepth(robot.depth, clock)
+        seen = robot.on_object_seen or (lambda answer, final: None)
         if "object" not in slots:
-            answer = look.look(cancelled)
-            return answer.sentence(robot.language) if answer is not None else None
+            answer = ClassifyObject(depth, model, head=robot.head).look(cancelled)
+            if answer is None:
+                return None
+            seen(answer, True)
+            return answer.sentence(robot.language)
+        # each pose of the scan is shown as it is looked at, the object found at the end
+        look = ClassifyObject(depth, model, head=robot.head, on_look=lambda a: seen(a, False))
         finder = FindObject(slots["object"], look, robot.head, clock)
         answer = finder.find(cancelled)
-        return finder.sentence(answer, robot.language) if answer is not None else None
+        if answer is None:
+            return None
+        if answer.found:
+            seen(answer, True)
+        return finder.sentence(answer, robot.language)
 
     return run
 

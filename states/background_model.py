@@ -3,9 +3,9 @@ loaded in a thread of its own so the head sees, follows and answers meanwhile.
 
 `model()` gives the model once it is there; until then it raises `ModelNotReady`, which
 says how far the loading is, and the activity answers "I am still learning the objects".
-A session nobody watches (the simulated world run as fast as it goes, a replay) sets
-`background = False`: it waits for the model at start, so a seed gives the same session
-whether the model was cached or trained.
+Unless told `background = True` (app/runner.py does for a session someone watches) the
+model is waited for at start: a session nobody watches (the simulated world run as fast
+as it goes, a replay, a test) is the same whether the model was cached or trained.
 """
 
 from __future__ import annotations
@@ -29,7 +29,7 @@ class ModelNotReady(RuntimeError):
 class BackgroundModel:
     """`load(progress)` run once, in a daemon thread; watchers hear its progress and end."""
 
-    def __init__(self, load: Callable[[Progress], object], background: bool = True):
+    def __init__(self, load: Callable[[Progress], object], background: bool = False):
         self._load = load
         self.background = background
         self._lock = threading.Lock()

@@ -49,6 +49,10 @@ class ObjectAnswer:
     reason: str = ""
     # where the object is seen, degrees right of and below the optical axis
     offset_deg: tuple[float, float] = (0.0, 0.0)
+    # the object's outline (convex hull of its points), degrees right of and below the
+    # axis, so any camera on the head can draw it: the overlay's highlight
+    outline_deg: tuple[tuple[float, float], ...] = ()
+    seen_from: HeadPose | None = None  # the head's pose when the outline was seen
 
     @property
     def found(self) -> bool:
@@ -88,10 +92,30 @@ def classify_cloud(
     target = object_in_front(segmentation)
     if target is None or len(target) < settings.min_points:
         return ObjectAnswer(None, reason="nothing stands on the table in front of the head")
-    prediction = model.classify(cloud.points[target.indices])
+    points = cloud.points[target.indices]
+    prediction = model.classify(points)
     x, y, z = target.centroid
     offset = (float(np.degrees(np.arctan2(x, z))), float(np.degrees(np.arctan2(y, z))))
-    return ObjectAnswer(prediction.label, prediction.probability, len(target), offset_deg=offset)
+    return ObjectAnswer(
+        prediction.label,
+        prediction.probability,
+        len(target),
+        offset_deg=offset,
+        outline_deg=outline_of(points),
+    )
+
+
+def outline_of(points: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """The convex hull of points (camera frame: x right, y down, z forward) as directions,
+    degrees right of and below the optical axis."""
+    import cv2
+
+    points = points[np.isfinite(points).all(axis=1) & (points[:, 2] > 0)]
+    if len(points) < 3:
+        return ()
+    directions = np.degrees(np.arctan2(points[:, :2], points[:, 2:3])).astype(np.float32)
+    hull = cv2.convexHull(directions).reshape(-1, 2)
+    return tuple((float(r), float(d)) for r, d in hull)
 
 
 class ClassifyObject:
@@ -104,12 +128,16 @@ class ClassifyObject:
         settings: ClassifySettings | None = None,
         on_answer: Callable[[ObjectAnswer], None] | None = None,
         head: PanTiltHead | None = None,
+        on_look: Callable[[ObjectAnswer], None] | None = None,
     ):
+        """`on_look` hears every look's answer as it is made (the overlay draws it); a
+        scan looks many times before `on_answer` hears the one it settles on."""
         self.camera = camera
         self.model = model
         self.settings = settings or ClassifySettings()
         self.on_answer = on_answer
         self.head = head
+        self.on_look = on_look
 
     def run(self, cancelled: threading.Event) -> None:
         answer = self.look(cancelled)
@@ -125,7 +153,10 @@ class ClassifyObject:
             frames.append(self.camera.read())
         answer = classify_cloud(average_frames(frames), self.model, self.settings)
         pose = self.head.position() if self.head is not None else None
-        return replace(answer, pose=pose)
+        answer = replace(answer, pose=pose, seen_from=pose)
+        if self.on_look is not None:
+            self.on_look(answer)
+        return answer
 
 
 def scan_poses(head: PanTiltHead, pan_step_deg: float = 20.0, tilts: Sequence[float] = (-25.0,)):

@@ -16,6 +16,7 @@ from hardware.frame_feed import FrameFeed
 from hardware.protocols import Camera, Clock, DeviceError, HeadPose, PanTiltHead, Speaker
 from perception.face_detector import FaceDetector
 from states.background_model import BackgroundModel
+from states.classify_object import ObjectAnswer
 from states.follow_face import FollowSettings, FollowStep
 from states.head_control import GoalSender
 from states.people import People
@@ -47,6 +48,8 @@ class Robot:
     clock: Clock = field(default_factory=WallClock)
     park_pose: HeadPose = HeadPose(0.0, -20.0)
     on_follow_step: Callable[[FollowStep], None] | None = None
+    # every object looked at (final=False while a scan goes on; True for the answer)
+    on_object_seen: Callable[[ObjectAnswer, bool], None] | None = None
     depth: DepthCamera | None = None  # for "what is this"
     objects: BackgroundModel | None = None  # the object classifier, made ready from start on
     people: People | None = None  # the face database and its recogniser

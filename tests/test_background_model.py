@@ -41,7 +41,7 @@ def gated(result, gate: threading.Event, steps: int = 3):
 
 def test_the_model_is_not_ready_until_loaded_and_watchers_hear_every_step():
     gate, heard = threading.Event(), []
-    model = BackgroundModel(gated("the model", gate))
+    model = BackgroundModel(gated("the model", gate), background=True)
     model.watch(lambda done, total, what, finished: heard.append((done, total, what, finished)))
     model.start()
     time.sleep(0.05)
@@ -60,7 +60,7 @@ def test_a_failed_load_is_raised_where_the_model_is_asked_for():
     def load(progress):
         raise ModelError("mine.skops: no such model file")
 
-    model = BackgroundModel(load)
+    model = BackgroundModel(load, background=True)
     finished = []
     model.watch(lambda *args: finished.append(args[3]))
     assert model.wait(10) and finished == [True]
@@ -71,7 +71,7 @@ def test_a_failed_load_is_raised_where_the_model_is_asked_for():
 
 
 def test_a_session_nobody_watches_waits_for_the_model_at_start():
-    model = BackgroundModel(lambda progress: time.sleep(0.3) or "ready", background=False)
+    model = BackgroundModel(lambda progress: time.sleep(0.3) or "ready")
     model.start()
     assert model.loaded() == "ready"
 
@@ -90,7 +90,7 @@ def _simulated(tmp_path, objects: BackgroundModel, script: list[tuple[float, str
 def test_what_is_this_before_the_model_is_ready_says_so_and_after_it_answers(tmp_path):
     gate = threading.Event()
     trained = default_model(tmp_path / "models", instances=1, views=2)
-    objects = BackgroundModel(gated(trained, gate))  # a watched session: in the background
+    objects = BackgroundModel(gated(trained, gate), background=True)  # as if watched
     script = [(0.5, "look down"), (2.0, "what is this"), (6.0, "goodbye")]
     transcript, chart = _simulated(tmp_path, objects, script)
     assert "I am still learning the objects, ask me again in a moment." in transcript

@@ -21,3 +21,22 @@ def test_outline_hugs_the_letters_and_the_letters_sit_where_drawn():
     assert np.all(np.abs(columns(outline) - columns(letters)) <= 2)  # no drift to the right
     near = cv2.dilate(outline.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
     assert near[letters].all()  # every letter pixel has the dark outline next to it
+
+
+def test_the_answer_is_tinted_and_labelled_a_scans_look_only_outlined():
+    from app.overlay import AMBER, Sighting
+
+    grey = np.full((480, 640, 3), 100, np.uint8)
+    outline = np.array([(300, 250), (360, 250), (360, 330), (300, 330)], float)
+    final = annotate(grey, "classify_object", "", 1.0, None, Sighting(outline, "mug 94 %", True))
+    look = annotate(grey, "classify_object", "", 1.0, None, Sighting(outline, "bowl 40 %", False))
+    inside = (slice(260, 320), slice(310, 350))
+    tint = final[inside].astype(int) - grey[inside]
+    # tinted toward amber (BGR: more red and green than blue), the scan's look left plain
+    assert tint[..., 2].mean() > 30 and tint[..., 1].mean() > 20 and tint[..., 0].mean() < 0
+    assert np.array_equal(look[inside], grey[inside])
+    edge = final[250, 330].astype(int)
+    assert np.abs(edge - AMBER).max() < 60  # the outline itself in amber
+    assert not np.array_equal(look[250, 330], grey[250, 330])  # the look's thin outline
+    label = final[200:250, 295:460]
+    assert (np.all(label > 200, axis=2)).sum() > 50  # white letters above the object
