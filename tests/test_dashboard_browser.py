@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -94,3 +95,62 @@ def test_browser_sees_the_view_move_and_the_state_follow_a_typed_command(browser
         path.parent.mkdir(parents=True, exist_ok=True)
         assert browser.save_screenshot(str(path))
         assert path.stat().st_size > 10_000
+
+
+def test_browser_sees_the_object_highlighted_and_named_at_what_is_this(
+    browser, data_dir_with_models
+):
+    """The demo's room and table, paced, from "look down" on: at "what is this" the page
+    names the object and the view shows its amber highlight. The screenshot is kept in
+    $EVA_ARTEFACTS (default: test-artefacts/ in the project) for a person to look at."""
+    import cv2
+    import numpy as np
+
+    from app.config import Config, set_value
+    from app.devices import build, session_language
+    from app.schedule import CommandSchedule
+    from app.session import SimulatedSession
+    from speech.command_file import TimedCommand
+
+    config = Config()
+    set_value(config, "sim.scenario", "walk")  # the demo's world
+    set_value(config, "speaker.kind", "transcript")
+    built = build(config, simulated=True, data=data_dir_with_models)
+    script = [(0.5, "look down"), (2.0, "what is this")]
+    board = StatusBoard()
+    session = SimulatedSession(
+        built.robot,
+        built.world,
+        session_language(config),
+        CommandSchedule([TimedCommand(t, text, i + 1) for i, (t, text) in enumerate(script)]),
+        paced=True,
+        max_s=60.0,
+        status=board,
+    )
+
+    thread = threading.Thread(target=session.run, daemon=True)
+    thread.start()
+    try:
+        with Dashboard(board, port=0) as dash:
+            browser.get(dash.url)
+            wait = WebDriverWait(browser, 40)
+            wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#seen .final"))
+            named = browser.find_element(By.CSS_SELECTOR, "#seen .final").text
+            assert named.startswith("mug "), named
+            time.sleep(0.5)  # the stream's next frames carry the highlight
+            view = browser.find_element(By.ID, "view")
+            image = cv2.imdecode(np.frombuffer(view.screenshot_as_png, np.uint8), cv2.IMREAD_COLOR)
+            b, g, r = (image[..., k].astype(int) for k in range(3))
+            amber = (r > 200) & (g > 140) & (g < 230) & (b < 90)
+            assert amber.sum() > 100, "no amber highlight in the camera view"
+            folder = Path(
+                os.environ.get("EVA_ARTEFACTS") or Path(__file__).parents[1] / "test-artefacts"
+            )
+            folder.mkdir(parents=True, exist_ok=True)
+            path = folder / "dashboard-what-is-this.png"
+            assert browser.save_screenshot(str(path))
+            assert path.stat().st_size > 10_000
+    finally:
+        if not board.closed:
+            board.submit("goodbye")
+        thread.join(timeout=20)
