@@ -43,6 +43,15 @@ def add_common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
 
 
+def tell_left_out(skipped: list[str], source: str | os.PathLike[str]) -> None:
+    """Name on stderr each file a command left out of `source` and why, then how many: a
+    figure measured on fewer files than given must say so."""
+    for message in skipped:
+        print(f"left out {message}", file=sys.stderr)
+    if skipped:
+        print(f"{len(skipped)} left out of {source}", file=sys.stderr)
+
+
 def make_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="eva", description="Eva, a conversational pan/tilt robot head."

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from perception.esf import BINS, EsfSettings, esf
-from perception.meshes import Mesh, MeshError, load_mesh, mesh_files, stable_poses
+from perception.meshes import MESH_SUFFIXES, Mesh, MeshError, load_mesh, mesh_files, stable_poses
 from perception.pointcloud import Cloud
 from perception.render_views import ViewSettings, render_views
 from perception.shape_features import shape_features
@@ -65,11 +65,15 @@ class MeshItem:
     stretch: float = 1.0
 
 
-def mesh_dataset(folder: str | os.PathLike[str]) -> list[MeshItem]:
+def mesh_dataset(
+    folder: str | os.PathLike[str], skipped: list[str] | None = None
+) -> list[MeshItem]:
     """The meshes of a folder with one sub-folder per class; families from a manifest.csv.
 
     A `manifest.csv` (in the folder or its parent) with columns `path` and
     `near_duplicate_family` groups near-duplicate meshes so a split keeps them together.
+    An empty class folder is an error; given `skipped`, it is left out instead, and so is
+    every file of a class folder that is no mesh, each with a message naming it and why.
     """
     root = Path(folder)
     if not root.is_dir():
@@ -78,14 +82,23 @@ def mesh_dataset(folder: str | os.PathLike[str]) -> list[MeshItem]:
     if not classes:
         raise ModelError(f"{root}: no class folders (expected one sub-folder of meshes per class)")
     families = _families(root)
+    suffixes = ", ".join(MESH_SUFFIXES)
     items = []
     for folder_ in classes:
         files = mesh_files(folder_)
+        if skipped is not None:
+            others = sorted(set(folder_.iterdir()) - set(files))
+            skipped += [f"{p}: not a mesh file ({suffixes})" for p in others if p.name[0] != "."]
         if not files:
-            raise ModelError(f"{folder_}: class folder holds no meshes (.obj, .off, .ply, .stl)")
+            if skipped is None:
+                raise ModelError(f"{folder_}: class folder holds no meshes ({suffixes})")
+            skipped.append(f"{folder_}: class folder holds no meshes ({suffixes}), class left out")
+            continue
         for path in files:
             key = f"{folder_.name}/{path.name}"
             items.append(MeshItem(folder_.name, path, families.get(key) or key))
+    if not items:
+        raise ModelError(f"{root}: none of its class folders holds a mesh ({suffixes})")
     return items
 
 
@@ -214,8 +227,13 @@ def describe_dataset(
     cache: str | os.PathLike[str] | None = None,
     workers: int = 1,
     progress: Callable[[MeshItem], None] | None = None,
+    skipped: list[str] | None = None,
 ) -> Descriptors:
     """Descriptors of all meshes; each mesh's views get their own seed (from its position).
+
+    A mesh that cannot be read or shows too little in its views is an error; given
+    `skipped`, it is left out with its stretched copies instead, and a message naming it
+    and why is added (ModelError when no mesh is left).
 
     A stretched copy gets a quarter of the views: it widens what the class covers while the
     meshes as they are keep most of the weight (and rendering stays affordable).
@@ -242,16 +260,38 @@ def describe_dataset(
         from concurrent.futures import ProcessPoolExecutor
 
         with ProcessPoolExecutor(workers) as pool:
-            results = list(pool.map(_describe_cached, *zip(*jobs, strict=True)))
+            results = list(pool.map(_describe_or_error, *zip(*jobs, strict=True)))
     else:
         results = []
         for item, job in zip(items, jobs, strict=True):
             if progress is not None:
                 progress(item)
-            results.append(_describe_cached(*job))
-    X = np.concatenate([r[0] for r in results])
-    mesh = np.concatenate([np.full(len(r[0]), k) for k, r in enumerate(results)])
-    return Descriptors(tuple(items), X, mesh, np.concatenate([r[1] for r in results]))
+            results.append(_describe_or_error(*job))
+            if skipped is None and isinstance(results[-1], MeshError):
+                raise results[-1]
+    errors = {
+        item.path: r for item, r in zip(items, results, strict=True) if isinstance(r, MeshError)
+    }
+    if errors and skipped is None:
+        raise next(iter(errors.values()))
+    for error in errors.values():
+        skipped.append(str(error))
+    kept = [(i, r) for i, r in zip(items, results, strict=True) if i.path not in errors]
+    if not kept:
+        raise ModelError(f"none of the {len(errors)} meshes could be described")
+    X = np.concatenate([r[0] for _, r in kept])
+    mesh = np.concatenate([np.full(len(r[0]), k) for k, (_, r) in enumerate(kept)])
+    points = np.concatenate([r[1] for _, r in kept])
+    return Descriptors(tuple(i for i, _ in kept), X, mesh, points)
+
+
+def _describe_or_error(*job) -> tuple[np.ndarray, np.ndarray] | MeshError:
+    """`_describe_cached`, or the MeshError of a mesh it cannot describe, returned so that
+    one bad mesh does not stop the other jobs of a process pool."""
+    try:
+        return _describe_cached(*job)
+    except MeshError as error:
+        return error
 
 
 def _describe_cached(path: Path, views: ViewSettings, settings: EsfSettings, cache, stretch: float):
@@ -355,15 +395,25 @@ def train_model(
     classifier: ObjectClassifier | None = None,
     progress: Callable[[MeshItem], None] | None = None,
     stretches: tuple[float, ...] = STRETCHES,
+    skipped: list[str] | None = None,
 ) -> ObjectModel:
     """Render, describe and learn every mesh under `folder` (one sub-folder per class),
-    and its copies stretched in height by each factor of `stretches`."""
+    and its copies stretched in height by each factor of `stretches`. Given `skipped`,
+    files and class folders that cannot be used are left out and named there (see
+    `mesh_dataset` and `describe_dataset`)."""
     views = views or ViewSettings()
     settings = settings or EsfSettings()
-    items = mesh_dataset(folder)
+    items = mesh_dataset(folder, skipped)
     if len({i.label for i in items}) < 2:
         raise ModelError(f"{folder}: training needs at least two class folders")
     copies = stretched_copies(items, stretches)
-    data = describe_dataset(items + copies, views, settings, progress=progress)
+    data = describe_dataset(items + copies, views, settings, progress=progress, skipped=skipped)
+    classes = sorted(map(str, set(data.y)))
+    if len(classes) < 2:
+        raise ModelError(
+            f"{folder}: training needs at least two classes with usable meshes"
+            f" (only {', '.join(classes)})"
+        )
     fitted = (classifier or ObjectClassifier()).fit(data.X, data.y)
-    return ObjectModel(fitted, settings, views, dataset_hash(items))
+    described = [item for item in data.items if item.stretch == 1.0]
+    return ObjectModel(fitted, settings, views, dataset_hash(described))

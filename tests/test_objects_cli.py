@@ -183,3 +183,89 @@ def test_cloud_of_one_plane_is_no_object(tmp_path, capsys, trained):
         capsys, "objects", "classify", str(tmp_path / "table.pcd"), "--model", str(trained)
     )
     assert code == 0 and out.strip().rstrip(".") == "I can't find an object in front of me"
+
+
+def folder_with_unusable_files(root):
+    """Two classes of two good meshes each, plus what `eva objects train` has to leave out:
+    a text file named .obj, a truncated PLY, a file that is no mesh, an empty class."""
+    for kind in ("ball", "box"):
+        (root / kind).mkdir(parents=True)
+        for instance in (0, 1):
+            write_obj(make_object(kind, instance), root / kind / f"{kind}{instance}.obj")
+    (root / "ball" / "notes.obj").write_text("bought at the market, 2 euro\n")
+    ply = root / "box" / "cut.ply"
+    make_object("box").to_trimesh().export(ply)
+    ply.write_bytes(ply.read_bytes()[: ply.stat().st_size // 2])
+    (root / "box" / "readme.txt").write_text("boxes\n")
+    (root / "cup").mkdir()
+    return root
+
+
+def left_out(err: str) -> list[str]:
+    return [line for line in err.splitlines() if line.startswith("left out ")]
+
+
+def test_train_names_each_file_it_left_out_and_trains_on_the_rest(tmp_path, capsys):
+    root = folder_with_unusable_files(tmp_path / "meshes")
+    model = tmp_path / "m.skops"
+    argv = ["objects", "train", str(root), "--views", "4", "--stretch", "1", "--out", str(model)]
+    code, out, err = run(capsys, *argv)
+    assert code == 0, err
+    assert "model of 2 classes (ball, box)" in out and model.is_file()
+    assert sorted(left_out(err)) == [
+        f"left out {root / 'ball' / 'notes.obj'}: mesh has no faces",
+        f"left out {root / 'box' / 'cut.ply'}: not a readable mesh "
+        "(ValueError: PLY is unexpected length!)",
+        f"left out {root / 'box' / 'readme.txt'}: not a mesh file (.obj, .off, .ply, .stl)",
+        f"left out {root / 'cup'}: class folder holds no meshes (.obj, .off, .ply, .stl),"
+        " class left out",
+    ]
+    assert f"4 left out of {root}" in err
+
+
+def test_train_with_no_usable_mesh_names_them_and_fails(tmp_path, capsys):
+    root = folder_with_unusable_files(tmp_path / "meshes")
+    for good in root.glob("*/*[01].obj"):
+        good.unlink()
+    code, out, err = run(capsys, "objects", "train", str(root), "--views", "4")
+    assert code == 2 and out == ""
+    assert len(left_out(err)) == 4 and f"4 left out of {root}" in err
+    assert err.splitlines()[-1] == "eva: none of the 2 meshes could be described"
+
+
+def test_train_with_one_class_left_fails_naming_it(tmp_path, capsys):
+    root = folder_with_unusable_files(tmp_path / "meshes")
+    for good in root.glob("box/*.obj"):
+        good.unlink()
+    code, _, err = run(capsys, "objects", "train", str(root), "--views", "2", "--stretch", "1")
+    assert code == 2 and "cut.ply" in err
+    assert "training needs at least two classes with usable meshes (only ball)" in err
+
+
+def test_eval_objects_names_what_it_left_out_also_from_worker_processes(tmp_path, capsys):
+    root = folder_with_unusable_files(tmp_path / "meshes")
+    argv = ["eval", "objects", "--meshes", str(root), "--views", "2", "--stretch", "1"]
+    code, out, err = run(capsys, *argv, "--cache", "", "--workers", "2")
+    assert code == 0, err
+    assert set(json.loads(out)["per_class"]) == {"ball", "box"}
+    assert len(left_out(err)) == 4 and f"4 left out of {root}" in err
+    assert "notes.obj: mesh has no faces" in err and "cut.ply: not a readable mesh" in err
+
+
+def test_eval_segmentation_names_the_clouds_it_left_out(tmp_path, capsys):
+    write_pcd(labelled_scene(), tmp_path / "scene.pcd")
+    write_pcd(Cloud(sphere_cloud()), tmp_path / "ball.pcd")  # no labels
+    cut = tmp_path / "cut.pcd"
+    cut.write_bytes((tmp_path / "scene.pcd").read_bytes()[:-500])
+    (tmp_path / "LICENSE.txt").write_text("not a cloud, and not one to mention\n")
+    code, out, err = run(capsys, "eval", "segmentation", "--clouds", str(tmp_path))
+    assert code == 0 and json.loads(out)["clouds"] == 1
+    assert left_out(err)[0] == (
+        f"left out {tmp_path / 'ball.pcd'}: no 'label' field, nothing to score against"
+    )
+    assert left_out(err)[1].startswith(f"left out {cut}: not a readable PCD file")
+    assert len(left_out(err)) == 2 and f"2 left out of {tmp_path}" in err
+    assert "LICENSE" not in err
+    (tmp_path / "scene.pcd").unlink()
+    code, _, err = run(capsys, "eval", "segmentation", "--clouds", str(tmp_path))
+    assert code == 2 and "2 left out" in err and "no PCD clouds with a 'label' field" in err

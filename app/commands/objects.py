@@ -11,7 +11,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from app.cli import Commands, add_common
+from app.cli import Commands, add_common, tell_left_out
 from app.paths import data_dir
 
 if TYPE_CHECKING:
@@ -141,12 +141,17 @@ def _train(args: argparse.Namespace) -> int:
     from perception.object_classifier import train_model
     from perception.render_views import ViewSettings
 
-    model = train_model(
-        args.mesh_dir,
-        ViewSettings(views=args.views, poses=args.poses),
-        progress=_mesh_progress,
-        stretches=tuple(args.stretch),
-    )
+    skipped: list[str] = []
+    try:
+        model = train_model(
+            args.mesh_dir,
+            ViewSettings(views=args.views, poses=args.poses),
+            progress=_mesh_progress,
+            stretches=tuple(args.stretch),
+            skipped=skipped,
+        )
+    finally:  # also before the error of a folder with too little left to train on
+        tell_left_out(skipped, args.mesh_dir)
     out = Path(args.out) if args.out else model_path(args)
     save_model(model, out)
     print(f"model of {len(model.classes)} classes ({', '.join(model.classes)}) saved to {out}")
@@ -225,17 +230,23 @@ def _esf(args: argparse.Namespace) -> int:
 def _eval_segmentation(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from perception.pointcloud import read_cloud
+    from perception.pointcloud import CloudError, read_cloud
     from perception.segmentation import object_iou, segment
 
     files = sorted(Path(args.clouds).glob("*.pcd"))
-    scores, clouds = [], 0
+    scores, clouds, skipped = [], 0, []
     for path in files:
-        cloud = read_cloud(path)
+        try:
+            cloud = read_cloud(path)
+        except CloudError as error:
+            skipped.append(str(error))
+            continue
         if cloud.labels is None:
-            continue  # not a labelled cloud
+            skipped.append(f"{path}: no 'label' field, nothing to score against")
+            continue
         clouds += 1
         scores += object_iou(cloud.labels.astype(np.int64), segment(cloud).labels)
+    tell_left_out(skipped, args.clouds)
     if clouds == 0:
         raise ValueError(f"{args.clouds}: no PCD clouds with a 'label' field")
     result = {"clouds": clouds, "objects": len(scores), "mean_object_iou": float(np.mean(scores))}
@@ -257,15 +268,20 @@ def _eval_objects(args: argparse.Namespace) -> int:
     stretches = tuple(args.stretch)
 
     def describe(folder: str, seed: int = 0, augment: bool = True) -> Descriptors:
-        items = mesh_dataset(folder)
-        return describe_dataset(
-            items + (stretched_copies(items, stretches) if augment else []),
-            replace(views, seed=seed),
-            settings,
-            cache=args.cache or None,
-            workers=args.workers,
-            progress=_mesh_progress,
-        )
+        skipped: list[str] = []
+        try:
+            items = mesh_dataset(folder, skipped)
+            return describe_dataset(
+                items + (stretched_copies(items, stretches) if augment else []),
+                replace(views, seed=seed),
+                settings,
+                cache=args.cache or None,
+                workers=args.workers,
+                progress=_mesh_progress,
+                skipped=skipped,
+            )
+        finally:  # also before the error of a folder with no usable mesh
+            tell_left_out(skipped, folder)
 
     runs = []
     if args.meshes:
