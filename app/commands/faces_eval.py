@@ -17,7 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from app.cli import Commands, add_common
+from app.cli import Commands, add_common, tell_left_out
 from app.commands.people import IMAGE_SUFFIXES
 
 if TYPE_CHECKING:
@@ -46,8 +46,14 @@ def register(cli: Commands) -> None:
     faces.set_defaults(handler=_eval_faces)
 
 
-def load_dataset(root: str | Path, detect: bool = False) -> dict[str, list[np.ndarray | None]]:
-    """Crops per person (None where --detect found no face); errors name the bad file."""
+def load_dataset(
+    root: str | Path, detect: bool = False, skipped: list[str] | None = None
+) -> dict[str, list[np.ndarray | None]]:
+    """Crops per person (None where --detect found no face); errors name the bad file.
+
+    Given `skipped`, an unreadable image is left out instead of an error, and so are other
+    files and people with fewer than two images, each with a message naming it and why.
+    """
     import cv2
 
     from perception.face_crops import FaceCropper
@@ -58,13 +64,21 @@ def load_dataset(root: str | Path, detect: bool = False) -> dict[str, list[np.nd
         raise ValueError(f"face data set {root}: not a folder")
     cropper = FaceCropper(align=detect)
     detector = FaceDetector(full_frame_scale=1.0) if detect else None
+    suffixes = ", ".join(sorted(IMAGE_SUFFIXES))
     people = {}
     for folder in sorted(p for p in root.iterdir() if p.is_dir()):
         crops = []
-        for path in sorted(p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES):
+        for path in sorted(p for p in folder.iterdir() if p.name[0] != "."):
+            if path.suffix.lower() not in IMAGE_SUFFIXES:
+                if skipped is not None:
+                    skipped.append(f"{path}: not an image file ({suffixes})")
+                continue
             gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
             if gray is None:
-                raise ValueError(f"{path}: not a readable image")
+                if skipped is None:
+                    raise ValueError(f"{path}: not a readable image")
+                skipped.append(f"{path}: not a readable image")
+                continue
             if detector is None:
                 crops.append(cropper.normalise(gray))
                 continue
@@ -73,6 +87,8 @@ def load_dataset(root: str | Path, detect: bool = False) -> dict[str, list[np.nd
             crops.append(cropper.crop(gray, box).image if box else None)
         if len(crops) >= 2:
             people[folder.name] = crops
+        elif skipped is not None:
+            skipped.append(f"{folder}: fewer than 2 usable images ({len(crops)}); person left out")
     if len(people) < 2:
         raise ValueError(f"face data set {root}: needs two or more folders with 2+ images each")
     return people
@@ -171,7 +187,11 @@ def plot_confusion(confusion: np.ndarray, names: list[str], path: str | Path) ->
 def _eval_faces(args: argparse.Namespace) -> int:
     if args.seeds < 1:
         raise ValueError(f"--seeds {args.seeds}: needs at least one seed")
-    people = load_dataset(args.dataset, args.detect)
+    skipped: list[str] = []
+    try:
+        people = load_dataset(args.dataset, args.detect, skipped)
+    finally:  # also before the error of a data set with too few people left
+        tell_left_out(skipped, args.dataset)
     methods = METHODS if args.method == "all" else (args.method,)
     results = {
         m: evaluate(people, m, args.seeds, args.strangers, args.illumination) for m in methods
