@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from speech.audio import SAMPLE_RATE, read_wav
+from speech.audio import SAMPLE_RATE, AudioError, read_wav
 from speech.commands import CommandLanguage
 from speech.engines import Recognizer, timed_decode, understand
 from speech.utterance import Intent
@@ -79,8 +79,12 @@ def evaluate(
     language: CommandLanguage,
     threshold: float | None = None,
     progress: Callable[[int, int], None] | None = None,
+    skipped: list[str] | None = None,
 ) -> SpeechScores:
     """Decode every file of `manifest` as one utterance and score the intents.
+
+    A file that cannot be read is an error; given `skipped`, it is left out of the scores
+    instead, with a message naming it and why (ValueError when no file is left).
 
     rtf is decoder CPU time over audio time (one core, whatever else runs on the machine);
     latency is wall time from the last audio chunk fed to the utterance being ready.
@@ -94,8 +98,16 @@ def evaluate(
     cpu = audio_s = 0.0
     latencies: list[float] = []
     errors: list[str] = []
+    decoded = 0
     for i, (file, transcript) in enumerate(rows):
-        samples = read_wav(file)
+        try:
+            samples = read_wav(file)
+        except AudioError as error:
+            if skipped is None:
+                raise
+            skipped.append(str(error))
+            continue
+        decoded += 1
         audio_s += len(samples) / SAMPLE_RATE
         started = time.process_time()
         utterance, latency = timed_decode(recognizer, samples)
@@ -121,8 +133,12 @@ def evaluate(
                 )
         if progress is not None:
             progress(i + 1, len(rows))
+    if rows and not decoded:
+        raise ValueError(
+            f"manifest {str(manifest)!r}: none of its {len(rows)} audio files is usable"
+        )
     return SpeechScores(
-        utterances=len(rows),
+        utterances=decoded,
         commands=commands,
         intent_accuracy=right / commands if commands else float("nan"),
         false_commands=false,

@@ -64,6 +64,43 @@ def test_listen_reads_files_and_survives_a_bad_one(wavs, tmp_path, capsys):
     assert "stop.wav:" in captured.out and "->" in captured.out
 
 
+@needs_espeak
+def test_eval_speech_names_each_file_it_left_out_and_scores_the_rest(wavs, capsys):
+    stop = (wavs / "stop.wav").read_bytes()
+    (wavs / "cut.wav").write_bytes(stop[:30])  # the header cut off
+    (wavs / "text.wav").write_text("stop\n")
+    manifest = wavs / "manifest.csv"
+    with manifest.open("a", encoding="utf-8") as rows:
+        rows.write("cut.wav,STOP,en\ntext.wav,STOP,en\ngone.wav,STOP,en\n")
+    argv = ["eval", "speech", "--manifest", str(manifest), "--engine", "pocketsphinx"]
+    code = main(argv)
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert json.loads(captured.out)["utterances"] == 2
+    left_out = [line for line in captured.err.splitlines() if line.startswith("left out ")]
+    assert len(left_out) == 3
+    for line, name, why in zip(
+        left_out,
+        ("cut.wav", "text.wav", "gone.wav"),
+        ("is not a PCM WAV file", "is not a PCM WAV file", "does not exist"),
+        strict=True,
+    ):
+        assert line.startswith(f"left out audio file {str(wavs / name)!r} {why}")
+    assert f"3 left out of {manifest}" in captured.err
+
+
+def test_eval_speech_with_no_usable_file_names_them_and_fails(tmp_path, capsys):
+    (tmp_path / "a.wav").write_bytes(b"")
+    (tmp_path / "m.csv").write_text("file,transcript\na.wav,STOP\nb.wav,GO\n", encoding="utf-8")
+    manifest = str(tmp_path / "m.csv")
+    assert main(["eval", "speech", "--manifest", manifest, "--engine", "pocketsphinx"]) == 2
+    err = capsys.readouterr().err
+    assert f"'{tmp_path / 'a.wav'}' is empty" in err and "b.wav' does not exist" in err
+    assert f"2 left out of {manifest}" in err
+    last = err.splitlines()[-1]
+    assert last == f"eva: manifest {manifest!r}: none of its 2 audio files is usable"
+
+
 def test_eval_speech_rejects_a_manifest_without_transcripts(tmp_path, capsys):
     manifest = tmp_path / "m.csv"
     manifest.write_text("file\na.wav\n", encoding="utf-8")

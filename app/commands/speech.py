@@ -8,7 +8,7 @@ import os
 import sys
 from pathlib import Path
 
-from app.cli import Commands, add_common
+from app.cli import Commands, add_common, tell_left_out
 
 # speech.commands' LANGUAGES, written out so that building the parser does not import the
 # command languages; tests/test_cli.py checks they agree.
@@ -137,7 +137,11 @@ def _eval_speech(args: argparse.Namespace) -> int:
     language, recognizer = _recognizer(args)
     if recognizer is None:
         return 2
-    scores = evaluate(args.manifest, recognizer, language, args.threshold)
+    skipped: list[str] = []
+    try:
+        scores = evaluate(args.manifest, recognizer, language, args.threshold, skipped=skipped)
+    finally:  # also before the error of a manifest with no usable file
+        tell_left_out(skipped, args.manifest)
     summary = scores.as_json()
     print(json.dumps(summary, indent=2))
     if args.json:
