@@ -15,7 +15,6 @@ from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from perception.geometry import Box, Detection
 from perception.lk_tracker import LKTracker
@@ -123,6 +122,10 @@ class MultiTracker:
     ) -> dict[int, Detection]:
         if not ids or not detections:
             return {}
+        # imported at the first assignment, not at every start of Eva (SciPy's optimize
+        # and linalg take a third of a second)
+        from scipy.optimize import linear_sum_assignment
+
         cost = np.full((len(ids), len(detections)), _FORBIDDEN)
         for r, i in enumerate(ids):
             tracker = self._trackers[i]

@@ -20,12 +20,11 @@ unorganised clouds are treated alike.
 
 from __future__ import annotations
 
+# SciPy's sparse graphs and k-d trees are imported in the functions that use them: at the
+# top they cost every start of Eva half a second, for the first "what is this".
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components, dijkstra
-from scipy.spatial import ConvexHull, cKDTree
 
 from perception.pointcloud import Cloud, CloudError
 
@@ -181,6 +180,8 @@ def segment(cloud: Cloud, settings: SegmentSettings | None = None) -> Segmentati
 
 def _parts(voxels: _Voxels, plane: Plane, settings: SegmentSettings) -> np.ndarray:
     """Part label of each voxel: Euclidean clusters, cut at creases, containers joined."""
+    from scipy.spatial import cKDTree
+
     centres = voxels.centres
     tree = cKDTree(centres)
     pairs = tree.query_pairs(settings.cluster_tolerance_m, output_type="ndarray")
@@ -218,6 +219,10 @@ def _split(
     aside, what remains falls apart into cores, and every voxel then joins the core it
     reaches first along the surface without crossing a crease.
     """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+    from scipy.spatial import cKDTree
+
     i, j = pairs[:, 0], pairs[:, 1]
     angle = np.degrees(np.arccos(np.clip((normals[i] * normals[j]).sum(axis=1), -1, 1)))
     cut = (concavity > 0.0) & (angle > settings.concave_deg)
@@ -313,6 +318,8 @@ def _join_recesses(
     cluster (no higher, no lower and inside its footprint: a recessed lid, a pot's floor)
     is part of it. An object standing on another rises above it, one beside it stands
     outside its footprint. Heights are compared to within `tolerance` (a voxel)."""
+    from scipy.spatial import ConvexHull
+
     normal = np.asarray(plane.normal)
     height = plane.height(centres)
     across = np.linalg.svd(np.eye(3) - np.outer(normal, normal))[0][:, :2]
@@ -348,6 +355,8 @@ def _join_containers(
 ) -> np.ndarray:
     """Join each part that is concave on average (a container's inside) to the nearest
     object-sized convex part within `container_gap_m` (its outer wall)."""
+    from scipy.spatial import cKDTree
+
     i, j = pairs[:, 0], pairs[:, 1]
     inside = part[i] == part[j]
     n = part.max() + 1
@@ -369,6 +378,9 @@ def _join_containers(
 
 def _components(n: int, pairs: np.ndarray) -> np.ndarray:
     """Connected-component label of each of n nodes joined by `pairs`."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     return connected_components(graph, directed=False)[1]
 

@@ -17,7 +17,6 @@ a depth camera gives them.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 PROFILE_BINS = 8
 GRID = (6, 3)
@@ -127,6 +126,8 @@ def _normal_histograms(xyz: np.ndarray, axes: np.ndarray) -> np.ndarray:
     3 l0 / (l0 + l1 + l2), 0 on a plane and 1 for isotropic scatter) come from
     the NEIGHBOURS nearest points of evenly spread sample points.
     """
+    from scipy.spatial import cKDTree  # here: importing SciPy's spatial costs every start
+
     centred = xyz - xyz.mean(axis=0)
     count = min(NORMAL_SAMPLES, len(xyz))
     sample = np.linspace(0, len(xyz) - 1, count).astype(np.int64)

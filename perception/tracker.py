@@ -23,11 +23,11 @@ the box on frames where no detection matched.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.stats import chi2
 
 from perception.geometry import Box, Detection
 from perception.kalman import THESIS_Q, THESIS_R, BoxKalman
@@ -40,10 +40,25 @@ RANGES = [0, 180, 0, 256, 0, 256]
 
 
 def chi2_gate(probability: float) -> float:
-    """The squared-Mahalanobis bound a true detection stays within with this probability."""
+    """The squared-Mahalanobis bound a true detection stays within with this probability:
+    the chi-square quantile for 4 degrees of freedom. Its survival function is
+    exp(-x/2) (1 + x/2), inverted here by bisection (scipy.stats would cost every start
+    half a second of imports)."""
     if not 0.0 < probability < 1.0:
         raise ValueError(f"gate probability must lie in (0, 1), got {probability}")
-    return float(chi2.ppf(probability, MEASUREMENT_DOF))
+    assert MEASUREMENT_DOF == 4  # the closed form below is the one of 4 degrees of freedom
+    low, high = 0.0, 1.0
+    while math.exp(-high / 2) * (1 + high / 2) > 1.0 - probability:
+        high *= 2.0
+    for _ in range(200):
+        middle = (low + high) / 2
+        if math.exp(-middle / 2) * (1 + middle / 2) > 1.0 - probability:
+            low = middle
+        else:
+            high = middle
+        if high - low <= 1e-12 * high:
+            break
+    return (low + high) / 2
 
 
 def clipped(shape: tuple[int, ...], box: Box) -> tuple[int, int, int, int] | None:

@@ -60,7 +60,11 @@ def test_search_region_surrounds_prediction():
 
 
 def test_gate_is_the_chi_square_quantile_of_four_degrees_of_freedom():
+    from scipy.stats import chi2
+
     assert chi2_gate(0.99) == pytest.approx(13.2767, abs=1e-3)
+    for p in (1e-6, 0.5, 0.9, 0.95, 0.999, 1 - 1e-9):
+        assert chi2_gate(p) == pytest.approx(chi2.ppf(p, 4), rel=1e-9)
     with pytest.raises(ValueError, match="gate probability"):
         chi2_gate(1.5)
 
