@@ -81,11 +81,21 @@ class Session:
         self._seen_frames = 0  # frames it has been drawn on
         robot.on_follow_step = self._on_follow_step
         robot.on_object_seen = self._on_object_seen
+        robot.on_job = self._on_job
 
     def _on_follow_step(self, step: FollowStep) -> None:
         self._step = step
         if self.status is not None:
             self.status.step(step)
+
+    def _on_job(self, job: str, done: int, total: int) -> None:
+        """An activity's progress (enrollment) as a line on the dashboard, until it ends."""
+        if self.status is None:
+            return
+        if done >= total:
+            self.status.job_done(job)
+        else:
+            self.status.job(job, done, total)
 
     def _on_object_seen(self, answer: ObjectAnswer, final: bool) -> None:
         """From the classify activity's thread: the object to draw on the coming frames."""

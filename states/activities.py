@@ -97,6 +97,10 @@ def learn(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
         except FaceDBError as err:
             return say(language, "bad_name", error=err)
         merge = people.knows(name)
+        job = f"learning {name}'s face"
+        progress = None
+        if robot.on_job is not None:
+            progress = lambda done, total: robot.on_job(job, done, total)  # noqa: E731
         activity = LearnPerson(
             name,
             people.db,
@@ -105,8 +109,13 @@ def learn(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
             method=people.settings.method,
             merge=merge,
             settings=people.settings.learn,
+            on_progress=progress,
         )
-        result = activity.run(cancelled)
+        try:
+            result = activity.run(cancelled)
+        finally:
+            if robot.on_job is not None:
+                robot.on_job(job, 1, 1)  # ended, however it ended
         if cancelled.is_set() or not result.added:
             return None if cancelled.is_set() else say(language, "face_unclear", person=name)
         people.learned(result.recognizer)

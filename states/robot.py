@@ -50,6 +50,8 @@ class Robot:
     on_follow_step: Callable[[FollowStep], None] | None = None
     # every object looked at (final=False while a scan goes on; True for the answer)
     on_object_seen: Callable[[ObjectAnswer, bool], None] | None = None
+    # an activity's progress: (job, done, total); done == total ends the job
+    on_job: Callable[[str, int, int], None] | None = None
     depth: DepthCamera | None = None  # for "what is this"
     objects: BackgroundModel | None = None  # the object classifier, made ready from start on
     people: People | None = None  # the face database and its recogniser
