@@ -1,7 +1,8 @@
 """The small device protocols the state machine sees, and the messages they exchange.
 
-Every adapter, real or simulated, implements one of these. states/ imports only
-this module of hardware/, so a new device never changes the behaviour code.
+Every adapter, real or simulated, implements one of these. Of hardware/, states/
+imports only the protocols (this module and depth_protocol) and the frame feed that
+hands frames to activities, so a new device never changes the behaviour code.
 Angles are degrees; pan is positive to the head's left (counter-clockwise seen
 from above), tilt positive up; image pixels have their origin top-left.
 """

@@ -1,7 +1,7 @@
 """What the state machine works with: the devices, the frame feed, the detector, a clock.
 
 The composition root (app/) fills it in with real or simulated parts; states/
-only ever sees the protocols.
+sees devices only through their protocols.
 """
 
 from __future__ import annotations
