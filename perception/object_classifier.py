@@ -269,9 +269,10 @@ def describe_dataset(
             results.append(_describe_or_error(*job))
             if skipped is None and isinstance(results[-1], MeshError):
                 raise results[-1]
-    errors = {
-        item.path: r for item, r in zip(items, results, strict=True) if isinstance(r, MeshError)
-    }
+    errors: dict[Path, MeshError] = {}  # the first error of each file (a mesh before its copies)
+    for item, result in zip(items, results, strict=True):
+        if isinstance(result, MeshError):
+            errors.setdefault(item.path, result)
     if errors and skipped is None:
         raise next(iter(errors.values()))
     for error in errors.values():
