@@ -53,8 +53,15 @@ def rss_mb() -> float:
 class SoakSchedule:
     """Commands every GAP_S simulated seconds until the wall-clock deadline, then goodbye."""
 
-    def __init__(self, minutes: float, on_warm: Callable[[], None]):
+    def __init__(
+        self,
+        minutes: float,
+        on_warm: Callable[[], None],
+        progress: Callable[[int, int, str], None] | None = None,
+    ):
+        """`progress(seconds, of seconds, "n commands")` as the wall-clock time goes."""
         self._minutes = minutes
+        self._progress = progress
         self._deadline: float | None = None  # set when the session asks first: after start
         self._warm_at: float | None = None
         self._on_warm = on_warm
@@ -68,6 +75,10 @@ class SoakSchedule:
         if self._deadline is None:
             self._deadline = time.monotonic() + self._minutes * 60.0
             self._warm_at = time.monotonic() + self._minutes * 60.0 * WARM_UP_FRACTION
+        if self._progress is not None:
+            left = max(0.0, self._deadline - time.monotonic())
+            total = round(self._minutes * 60.0)
+            self._progress(total - round(left), total, f"{self.count} commands")
         if self._warm_at is not None and time.monotonic() >= self._warm_at:
             self._warm_at = None
             self._on_warm()
@@ -85,19 +96,24 @@ class SoakSchedule:
         return self._finished
 
 
-def soak(config: Config, minutes: float, data: Path | None = None) -> dict:
+def soak(
+    config: Config,
+    minutes: float,
+    data: Path | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> dict:
     """Run the soak; `data` is the data directory, by default a temporary one, so the
-    visitors it enrolls never join the user's own people."""
+    visitors it enrolls never join the user's own people; `progress` hears the seconds."""
     if data is None:
         with tempfile.TemporaryDirectory(prefix="eva-soak-") as temporary:
-            return soak(config, minutes, Path(temporary))
+            return soak(config, minutes, Path(temporary), progress)
     set_value(config, "speaker.kind", "transcript")
     start = {}
 
     def warm() -> None:
         start["rss"] = rss_mb()
 
-    schedule = SoakSchedule(minutes, warm)
+    schedule = SoakSchedule(minutes, warm, progress)
     built = build(config, simulated=True, data=data)
     session = SimulatedSession(built.robot, built.world, session_language(config), schedule)
     start["threads"] = threading.active_count()  # idle, as at the end

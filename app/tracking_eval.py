@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -161,15 +162,20 @@ def score(sequence: Sequence, results: list[FrameResult], ms_per_frame: float) -
 
 
 def evaluate(
-    folder: str | Path, kinds: list[str]
+    folder: str | Path,
+    kinds: list[str],
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> tuple[Sequence, dict[str, TrackerScore], dict[str, list[FrameResult]]]:
-    """Scores (and per-frame results) of each tracker kind on the sequence in folder."""
+    """Scores (and per-frame results) of each tracker kind on the sequence in folder;
+    `progress(done, kinds, kind)` before each tracker runs."""
     for kind in kinds:
         if kind not in TRACKERS:
             raise ValueError(f"tracker {kind!r} is unknown (known: {', '.join(TRACKERS)})")
     sequence = load_sequence(folder)
     scores, runs = {}, {}
-    for kind in kinds:
+    for k, kind in enumerate(kinds):
+        if progress is not None:
+            progress(k, len(kinds), kind)
         results, ms = run_tracker(sequence, kind)
         scores[kind], runs[kind] = score(sequence, results, ms), results
     return sequence, scores, runs

@@ -226,7 +226,7 @@ def describe_dataset(
     settings: EsfSettings,
     cache: str | os.PathLike[str] | None = None,
     workers: int = 1,
-    progress: Callable[[MeshItem], None] | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
     skipped: list[str] | None = None,
 ) -> Descriptors:
     """Descriptors of all meshes; each mesh's views get their own seed (from its position).
@@ -235,6 +235,7 @@ def describe_dataset(
     `skipped`, it is left out with its stretched copies instead, and a message naming it
     and why is added (ModelError when no mesh is left).
 
+    `progress(done, total, "label/file")` before each mesh is rendered (one process only).
     A stretched copy gets a quarter of the views: it widens what the class covers while the
     meshes as they are keep most of the weight (and rendering stays affordable).
     With `cache`, each mesh's rendered views and their ESF (the expensive part) are
@@ -263,9 +264,9 @@ def describe_dataset(
             results = list(pool.map(_describe_or_error, *zip(*jobs, strict=True)))
     else:
         results = []
-        for item, job in zip(items, jobs, strict=True):
+        for k, (item, job) in enumerate(zip(items, jobs, strict=True)):
             if progress is not None:
-                progress(item)
+                progress(k, len(items), f"{item.label}/{item.path.name}")
             results.append(_describe_or_error(*job))
             if skipped is None and isinstance(results[-1], MeshError):
                 raise results[-1]
@@ -394,7 +395,7 @@ def train_model(
     views: ViewSettings | None = None,
     settings: EsfSettings | None = None,
     classifier: ObjectClassifier | None = None,
-    progress: Callable[[MeshItem], None] | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
     stretches: tuple[float, ...] = STRETCHES,
     skipped: list[str] | None = None,
 ) -> ObjectModel:

@@ -15,7 +15,13 @@ def test_schedule_cycles_commands_and_ends_with_goodbye():
 
 
 def test_short_soak_ends_without_errors_or_leaked_threads(data_dir_with_models):
-    figures = soak(load_config(None), minutes=0.1, data=data_dir_with_models)
+    seconds = []
+    progress = lambda done, total, what: seconds.append((done, total, what))  # noqa: E731
+    figures = soak(load_config(None), minutes=0.1, data=data_dir_with_models, progress=progress)
+    assert {total for _, total, _ in seconds} == {6}  # 0.1 minutes
+    done = [d for d, _, _ in seconds]
+    assert done == sorted(done) and done[0] <= 1 and done[-1] == 6
+    assert seconds[-1][2] == f"{figures['commands'] - 1} commands"  # before the goodbye
     assert figures["exit"] == "end"
     assert figures["errors"] == 0
     assert figures["threads_end"] == figures["threads_start"]

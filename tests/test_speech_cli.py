@@ -87,6 +87,7 @@ def test_eval_speech_names_each_file_it_left_out_and_scores_the_rest(wavs, capsy
     ):
         assert line.startswith(f"left out audio file {str(wavs / name)!r} {why}")
     assert f"3 left out of {manifest}" in captured.err
+    assert f"decoding {manifest}" in captured.err and "5/5" in captured.err  # the bar, filled
 
 
 def test_eval_speech_with_no_usable_file_names_them_and_fails(tmp_path, capsys):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -102,9 +103,11 @@ def evaluate(
     illumination: str | None = None,
     first_seed: int = 0,
     settings: dict | None = None,
+    progress: Callable[[int, int, str], None] | None = None,
 ) -> dict:
     """Mean figures over seeds first_seed, first_seed + 1, ..., plus the confusion matrix
-    of the last seed; `settings` go to FaceRecognizer as they are."""
+    of the last seed; `settings` go to FaceRecognizer as they are; `progress(done, seeds,
+    what)` after each seed."""
     import numpy as np
 
     from perception.recognizer import PREPROCESSING, FaceRecognizer
@@ -118,6 +121,8 @@ def evaluate(
     acc, tar, far, train_s, predict_ms = [], [], [], [], []
     confusion = np.zeros((len(names), len(names) + 1), int)  # last column: rejected
     for seed in range(first_seed, first_seed + seeds):
+        if progress is not None:
+            progress(seed - first_seed, seeds, f"{method}, seed {seed}")
         rng = np.random.default_rng(seed)
         held_out = set(rng.choice(names, strangers, replace=False)) if strangers else set()
         X, Xt = [], []
@@ -192,10 +197,20 @@ def _eval_faces(args: argparse.Namespace) -> int:
         people = load_dataset(args.dataset, args.detect, skipped)
     finally:  # also before the error of a data set with too few people left
         tell_left_out(skipped, args.dataset)
+    from app.progress import TerminalBar
+
     methods = METHODS if args.method == "all" else (args.method,)
-    results = {
-        m: evaluate(people, m, args.seeds, args.strangers, args.illumination) for m in methods
-    }
+    bar = TerminalBar("evaluating", unit="seed")
+    results = {}
+    for k, m in enumerate(methods):
+
+        def progress(done: int, seeds: int, what: str, before: int = k * args.seeds) -> None:
+            bar(before + done, len(methods) * seeds, what)
+
+        results[m] = evaluate(
+            people, m, args.seeds, args.strangers, args.illumination, progress=progress
+        )
+    bar.finish()
     report = {"methods": {m: r["figures"] for m, r in results.items()}}
     for m, f in report["methods"].items():
         o = f["open_set"]

@@ -18,7 +18,7 @@ if TYPE_CHECKING:
     import numpy as np
 
     from hardware.depth_protocol import DepthFrame
-    from perception.object_classifier import Descriptors, MeshItem, ObjectModel
+    from perception.object_classifier import Descriptors, ObjectModel
     from perception.pointcloud import Cloud
 
 # rendering and ESF are the slow part of an evaluation: they are kept here between runs
@@ -128,29 +128,24 @@ def object_model(args: argparse.Namespace) -> ObjectModel:
         bar.finish()
 
 
-def _progress(what: str):
-    return lambda name: print(f"{what}: {name}", file=sys.stderr, flush=True)
-
-
-def _mesh_progress(item: MeshItem) -> None:
-    _progress("views")(f"{item.label}/{item.path.name}")
-
-
 def _train(args: argparse.Namespace) -> int:
     from app.object_models import save_model
+    from app.progress import TerminalBar
     from perception.object_classifier import train_model
     from perception.render_views import ViewSettings
 
     skipped: list[str] = []
+    bar = TerminalBar("rendering and describing views", unit="mesh")
     try:
         model = train_model(
             args.mesh_dir,
             ViewSettings(views=args.views, poses=args.poses),
-            progress=_mesh_progress,
+            progress=bar,
             stretches=tuple(args.stretch),
             skipped=skipped,
         )
     finally:  # also before the error of a folder with too little left to train on
+        bar.finish()
         tell_left_out(skipped, args.mesh_dir)
     out = Path(args.out) if args.out else model_path(args)
     save_model(model, out)
@@ -268,7 +263,10 @@ def _eval_objects(args: argparse.Namespace) -> int:
     stretches = tuple(args.stretch)
 
     def describe(folder: str, seed: int = 0, augment: bool = True) -> Descriptors:
+        from app.progress import TerminalBar
+
         skipped: list[str] = []
+        bar = TerminalBar(f"describing {folder}", unit="mesh")
         try:
             items = mesh_dataset(folder, skipped)
             return describe_dataset(
@@ -277,10 +275,11 @@ def _eval_objects(args: argparse.Namespace) -> int:
                 settings,
                 cache=args.cache or None,
                 workers=args.workers,
-                progress=_mesh_progress,
+                progress=bar,
                 skipped=skipped,
             )
         finally:  # also before the error of a folder with no usable mesh
+            bar.finish()
             tell_left_out(skipped, folder)
 
     runs = []

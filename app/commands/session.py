@@ -133,9 +133,14 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def _soak(args: argparse.Namespace) -> int:
+    from app.progress import TerminalBar
     from app.soak import soak
 
-    figures = soak(config_of(args), args.minutes)
+    bar = TerminalBar("soak", unit="s")
+    try:
+        figures = soak(config_of(args), args.minutes, progress=bar)
+    finally:
+        bar.finish()
     text = json.dumps(figures, indent=2)
     if args.json:
         Path(args.json).write_text(text + "\n", encoding="utf-8")

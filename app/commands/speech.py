@@ -137,10 +137,16 @@ def _eval_speech(args: argparse.Namespace) -> int:
     language, recognizer = _recognizer(args)
     if recognizer is None:
         return 2
+    from app.progress import TerminalBar
+
     skipped: list[str] = []
+    bar = TerminalBar(f"decoding {args.manifest}", unit="file")
     try:
-        scores = evaluate(args.manifest, recognizer, language, args.threshold, skipped=skipped)
+        scores = evaluate(
+            args.manifest, recognizer, language, args.threshold, progress=bar, skipped=skipped
+        )
     finally:  # also before the error of a manifest with no usable file
+        bar.finish()
         tell_left_out(skipped, args.manifest)
     summary = scores.as_json()
     print(json.dumps(summary, indent=2))

@@ -46,10 +46,15 @@ def register(cli: Commands) -> None:
 
 
 def _eval_tracking(args: argparse.Namespace) -> int:
+    from app.progress import TerminalBar
     from app.tracking_eval import evaluate, plot
 
     kinds = list(TRACKERS) if args.tracker == "all" else [args.tracker]
-    sequence, scores, runs = evaluate(args.sequence, kinds)
+    bar = TerminalBar(f"tracking {args.sequence}", unit="tracker")
+    try:
+        sequence, scores, runs = evaluate(args.sequence, kinds, progress=bar)
+    finally:
+        bar.finish()
     report = {"trackers": {kind: score.as_dict() for kind, score in scores.items()}}
     for kind, score in scores.items():
         print(
