@@ -129,6 +129,8 @@ def build(
     built = _build_devices(config, simulated)
     data = data or data_dir()
     add_objects(built.robot, config, data, built.world is not None)
+    if built.world is not None and isinstance(built.robot.depth, SimulatedDepthCamera):
+        built.world.table = built.robot.depth.scene  # the colour camera sees the same table
     built.robot.people = People(FaceDB(faces or data), face_settings(config))
     built.robot.language = config.speech.language
     return built

@@ -1,8 +1,13 @@
-"""A simulated camera on the head: renders the room and the people from the head's true pose.
+"""A simulated camera on the head: renders the room, the table and the people from the
+head's true pose.
 
 Rendering follows the pinhole model of `geometry.Pinhole` exactly: the background
-is the panorama resampled through it, each face is placed on its ground-truth
-box, then come a slow lighting drift and seeded sensor noise.
+is the panorama resampled through it, the world's table and its objects are drawn
+as the depth camera sees them (table_view), each face is placed on its ground-truth
+box, then come a slow lighting drift and seeded sensor noise. People are flat at
+their distance: drawn farthest first, with the table's pixels (each with its own
+range) drawn between them, so a person behind the table's far edge is hidden below
+it and one in front of the table covers it.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import numpy as np
 
 from geometry import Pinhole
 from hardware.protocols import DeviceError, Frame, HeadPose
+from hardware.sim.table_view import TableLayer, TableView
 from hardware.sim.world import (
     FACE_BOX_IN_IMAGE,
     FACE_HEIGHT_M,
@@ -72,6 +78,7 @@ class SimulatedCamera:
         self._noise_up = np.clip(noise, 0, 255).astype(np.uint8)
         self._noise_down = np.clip(-noise, 0, 255).astype(np.uint8)
         self._sprites: dict[Person, _Sprite] = {}
+        self._table: TableView | None = None  # made for the world's table when first seen
 
     def open(self) -> None:
         self._open = True
@@ -96,12 +103,27 @@ class SimulatedCamera:
         """The image from pose at the world's current time; index picks the noise."""
         image = self._background(pose)
         truths = self.world.truth(pose, self.width, self.height, self.fov_deg)
+        table = self._table_layer(pose)
+        farther = math.inf  # the table's pixels beyond this are drawn already
         # Farthest first, so nearer people cover farther ones and posters.
         for person, truth in sorted(
             zip(self.world.people, truths, strict=True), key=lambda pair: -pair[1].distance_m
         ):
+            if table is not None:
+                table.paint(image, truth.distance_m, farther)
+                farther = truth.distance_m
             self._draw(image, person, truth)
+        if table is not None:
+            table.paint(image, 0.0, farther)
         return self._expose(image, index)
+
+    def _table_layer(self, pose: HeadPose) -> TableLayer | None:
+        scene = self.world.table
+        if scene is None:
+            return None
+        if self._table is None or self._table.scene is not scene:
+            self._table = TableView(scene, self.pinhole)
+        return self._table.layer(pose)
 
     def _background(self, pose: HeadPose) -> np.ndarray:
         pano = self.world.panorama

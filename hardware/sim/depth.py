@@ -45,6 +45,16 @@ class TableScene:
     half_width_m: float = 0.8
     table_rgb: tuple[int, int, int] = (150, 120, 90)
 
+    def covers(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Whether points (x forward, y left) of the table's plane lie on the table top."""
+        return (x >= self.near_m) & (x <= self.far_m) & (np.abs(y) <= self.half_width_m)
+
+    def placed(self, obj: TableObject) -> np.ndarray:
+        """The object's surface samples in the world frame, standing where it stands."""
+        a = math.radians(obj.yaw_deg)
+        turn = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+        return obj.surface @ turn.T + [obj.x, obj.y, -self.table_below_m]
+
 
 def head_rotation(pose: HeadPose) -> np.ndarray:
     """World-to-camera rotation (rows: right, down, forward) for a head pose."""
@@ -79,7 +89,7 @@ class SimulatedDepthCamera:
         k = self.intrinsics
         u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
         self._rays = np.stack([*k.rays(u, v), np.ones(u.shape)], axis=-1)
-        self._world = [self._placed(o) for o in scene.objects]
+        self._world = [scene.placed(o) for o in scene.objects]
 
     def open(self) -> None:
         self._open = True
@@ -99,12 +109,7 @@ class SimulatedDepthCamera:
         with np.errstate(divide="ignore", invalid="ignore"):
             s = -scene.table_below_m / world_rays[..., 2]
         hit = world_rays * s[..., None]
-        on_table = (
-            (s > 0)
-            & (hit[..., 0] >= scene.near_m)
-            & (hit[..., 0] <= scene.far_m)
-            & (np.abs(hit[..., 1]) <= scene.half_width_m)
-        )
+        on_table = (s > 0) & scene.covers(hit[..., 0], hit[..., 1])
         depth[on_table] = s[on_table]
         colour[on_table] = scene.table_rgb
         for obj, points in zip(scene.objects, self._world, strict=True):
@@ -118,11 +123,6 @@ class SimulatedDepthCamera:
         colour[~seen] = 0
         self._count += 1
         return DepthFrame(self.now(), points, colour, self._count)
-
-    def _placed(self, obj: TableObject) -> np.ndarray:
-        a = math.radians(obj.yaw_deg)
-        turn = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
-        return obj.surface @ turn.T + [obj.x, obj.y, -self.scene.table_below_m]
 
     def _splat(
         self, cam: np.ndarray, rgb: Sequence[int], depth: np.ndarray, colour: np.ndarray

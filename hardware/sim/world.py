@@ -1,4 +1,4 @@
-"""The simulated world: time, the head, the room and the people in it, and where faces appear.
+"""The simulated world: time, the head, the room, the table and the people, and where faces appear.
 
 People move along paths that are pure functions of time, so the world's only
 state that integrates is the head. `World.truth` is the ground truth a
@@ -15,6 +15,7 @@ import numpy as np
 
 from geometry import Pinhole
 from hardware.protocols import HeadPose
+from hardware.sim.depth import TableScene
 from hardware.sim.head import SimulatedHead
 from hardware.sim.panorama import Panorama, make_panorama
 
@@ -114,7 +115,8 @@ def face_box(
 
 
 class World:
-    """Simulated time, the head, the room panorama and the people; `step` advances it all."""
+    """Simulated time, the head, the room panorama, the people and the table below the head
+    (None: no table; the depth camera looks at the same one); `step` advances it all."""
 
     def __init__(
         self,
@@ -122,12 +124,14 @@ class World:
         panorama: Panorama | None = None,
         people: Sequence[Person] = (),
         seed: int = 0,
+        table: TableScene | None = None,
     ):
         self.seed = seed
         self.t = 0.0
         self.head = head or SimulatedHead()
         self.panorama = panorama or make_panorama(seed)
         self.people: list[Person] = list(people)
+        self.table = table
 
     def step(self, dt: float) -> None:
         """Advance simulated time by dt seconds; the head moves, people are functions of t."""
