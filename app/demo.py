@@ -13,6 +13,7 @@ from __future__ import annotations
 import shutil
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 
 from app.config import Config, set_value
 from app.devices import session_language
@@ -81,12 +82,19 @@ def run_demo(config: Config, options: RunOptions, spoken: bool = True) -> int:
     if config.speaker.kind == "auto":
         set_value(config, "speaker.kind", "transcript")
     options.simulated = True
-    schedule = (spoken_schedule(config) if spoken else None) or demo_schedule()
     # The simulated person is learnt into a database of its own, every run anew: the
-    # demo never touches the people you enrolled (nor meets its "Anna" there).
-    with tempfile.TemporaryDirectory(prefix="eva-demo-faces-") as faces:
+    # demo never touches the people you enrolled (nor meets its "Anna" there). The
+    # recogniser loads in a thread while the world is built.
+    with (
+        tempfile.TemporaryDirectory(prefix="eva-demo-faces-") as faces,
+        ThreadPoolExecutor(1, thread_name_prefix="demo-voice") as pool,
+    ):
         options.faces_dir = faces
+        schedule = pool.submit(
+            lambda: (spoken_schedule(config) if spoken else None) or demo_schedule()
+        )
         code, report = run_session(config, options, schedule=schedule)
+        schedule = schedule.result()
     follow = report.get("follow", {})
     print(
         f"demo: {' -> '.join(report['states'])}\n"

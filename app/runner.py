@@ -6,6 +6,7 @@ import dataclasses
 import json
 import sys
 import time
+from concurrent.futures import Future
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -54,9 +55,14 @@ def schedule_for(commands: str):
 
 
 def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int, dict]:
-    """Build the devices, run until the chart ends, write the report; (exit code, report)."""
+    """Build the devices, run until the chart ends, write the report; (exit code, report).
+
+    `schedule` may be a Future of one: it is waited for once the devices are built, so a
+    schedule that takes a moment to make (a recogniser to load) is made meanwhile."""
     faces = Path(options.faces_dir) if options.faces_dir else None
     built = build(config, options.simulated, data_dir(options.data_dir), faces)
+    if isinstance(schedule, Future):
+        schedule = schedule.result()
     robot = built.robot
     language = session_language(config)
     microphone = None
@@ -132,8 +138,10 @@ def _prepare_objects(robot, board, background: bool) -> None:
         if board is not None:
             board.job_done(job)
         if objects.error is not None and background:
-            print(f"eva: object model: {objects.error}; 'what is this' cannot be answered",
-                  file=sys.stderr)
+            print(
+                f"eva: object model: {objects.error}; 'what is this' cannot be answered",
+                file=sys.stderr,
+            )
 
     objects.watch(show)
 

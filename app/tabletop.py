@@ -12,7 +12,7 @@ from hardware.depth_protocol import DepthFrame
 from hardware.sim.depth import TableObject, TableScene
 from perception.pointcloud import read_cloud
 from perception.procedural_objects import make_object
-from perception.render_views import sample_surface
+from perception.render_views import sample_oriented_surface
 
 
 def load_depth_frame(path: Path) -> DepthFrame:
@@ -37,7 +37,9 @@ def make_table_scene(samples: int = 40_000, seed: int = 0) -> TableScene:
     """The simulated table with built-in objects for the demo and tests."""
     rng = np.random.default_rng(seed)
     objects = tuple(
-        TableObject(kind, sample_surface(make_object(kind, i), samples, rng), x, y, yaw, rgb)
+        TableObject(
+            kind, *sample_oriented_surface(make_object(kind, i), samples, rng), x, y, yaw, rgb
+        )
         for kind, i, x, y, yaw, rgb in TABLE_LAYOUT
     )
     return TableScene(objects)

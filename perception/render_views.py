@@ -53,10 +53,17 @@ def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 def sample_surface(mesh: Mesh, count: int, rng: np.random.Generator) -> np.ndarray:
     """`count` points spread uniformly over the mesh's triangles (by area)."""
+    return sample_oriented_surface(mesh, count, rng)[0]
+
+
+def sample_oriented_surface(
+    mesh: Mesh, count: int, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """(points, unit normals): `count` points spread uniformly over the mesh's triangles
+    (by area), each with the normal of its triangle (for shading a rendered view)."""
     corners = mesh.vertices[mesh.faces]
-    area = np.linalg.norm(
-        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
-    )
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    area = np.linalg.norm(cross, axis=1)
     if area.sum() <= 0:
         raise ValueError(f"mesh {mesh.name or '?'} has no surface area")
     face = rng.choice(len(area), size=count, p=area / area.sum())
@@ -64,7 +71,8 @@ def sample_surface(mesh: Mesh, count: int, rng: np.random.Generator) -> np.ndarr
     flip = u + v > 1
     u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
     c = corners[face]
-    return c[:, 0] + u[:, None] * (c[:, 1] - c[:, 0]) + v[:, None] * (c[:, 2] - c[:, 0])
+    points = c[:, 0] + u[:, None] * (c[:, 1] - c[:, 0]) + v[:, None] * (c[:, 2] - c[:, 0])
+    return points, cross[face] / area[face, None]
 
 
 def splat_depth(

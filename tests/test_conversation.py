@@ -128,8 +128,8 @@ def test_the_object_models_classes_join_the_grammar_once_it_is_loaded(tmp_path):
     from perception.esf import EsfSettings
     from perception.object_classifier import ObjectClassifier, ObjectModel
     from perception.render_views import ViewSettings
-    from states.chart import EvaChart
     from states.background_model import BackgroundModel
+    from states.chart import EvaChart
 
     config = Config()
     set_value(config, "objects.depth", "none")

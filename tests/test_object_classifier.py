@@ -28,7 +28,7 @@ from perception.object_classifier import (
     view_descriptors,
 )
 from perception.procedural_objects import make_object
-from perception.render_views import ViewSettings, render_views, sample_surface
+from perception.render_views import ViewSettings, render_views, sample_oriented_surface
 from perception.shape_features import LENGTH, NORMAL_BINS, SECTIONS, shape_features
 from states.classify_object import ClassifyObject, FindObject, classify_cloud
 from tests.test_pointcloud import write_obj
@@ -274,7 +274,7 @@ def table_camera(objects, pose=lambda: HeadPose(0.0, -25.0)):
     rng = np.random.default_rng(0)
     scene = TableScene(
         tuple(
-            TableObject(k, sample_surface(make_object(k, 2), 30_000, rng), x, y)
+            TableObject(k, *sample_oriented_surface(make_object(k, 2), 30_000, rng), x, y)
             for k, x, y in objects
         )
     )

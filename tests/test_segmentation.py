@@ -10,7 +10,7 @@ from hardware.protocols import HeadPose
 from hardware.sim.depth import SimulatedDepthCamera, TableObject, TableScene
 from perception.pointcloud import Cloud, CloudError, read_cloud
 from perception.procedural_objects import make_object
-from perception.render_views import sample_surface
+from perception.render_views import sample_oriented_surface
 from perception.segmentation import SegmentSettings, object_in_front, object_iou, segment
 
 DATA = Path("/work/shared/data/objects/clouds")
@@ -21,7 +21,7 @@ def scene(objects, seed=0) -> Cloud:
     rng = np.random.default_rng(seed)
     table = TableScene(
         tuple(
-            TableObject(kind, sample_surface(make_object(kind), 30_000, rng), x, y)
+            TableObject(kind, *sample_oriented_surface(make_object(kind), 30_000, rng), x, y)
             for kind, x, y in objects
         )
     )

@@ -24,10 +24,12 @@ from hardware.protocols import DeviceError, HeadPose
 @dataclass(frozen=True, eq=False)
 class TableObject:
     """An object standing on the table: surface samples (N x 3, metres, its own frame with
-    z up from its base), where it stands (x forward, y left of the head) and its colour."""
+    z up from its base) and their unit normals (N x 3: the colour camera shades with them),
+    where it stands (x forward, y left of the head) and its colour."""
 
     label: str
     surface: np.ndarray
+    normals: np.ndarray
     x: float
     y: float
     yaw_deg: float = 0.0
@@ -51,9 +53,17 @@ class TableScene:
 
     def placed(self, obj: TableObject) -> np.ndarray:
         """The object's surface samples in the world frame, standing where it stands."""
-        a = math.radians(obj.yaw_deg)
-        turn = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
-        return obj.surface @ turn.T + [obj.x, obj.y, -self.table_below_m]
+        return obj.surface @ _turn(obj.yaw_deg).T + [obj.x, obj.y, -self.table_below_m]
+
+    def placed_normals(self, obj: TableObject) -> np.ndarray:
+        """The object's surface normals in the world frame, turned as it stands."""
+        return obj.normals @ _turn(obj.yaw_deg).T
+
+
+def _turn(yaw_deg: float) -> np.ndarray:
+    """Rotation by yaw_deg about the vertical."""
+    a = math.radians(yaw_deg)
+    return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
 
 
 def head_rotation(pose: HeadPose) -> np.ndarray:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from functools import lru_cache
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -31,7 +32,11 @@ _ASTRONAUT_FACE_BOX = (177.0, 48.0, 272.0, 173.0)
 @lru_cache(maxsize=1)
 def astronaut_face() -> np.ndarray:
     """The astronaut's head (BGR uint8), framed as world.FACE_BOX_IN_IMAGE requires."""
-    portrait = cv2.cvtColor(data.astronaut(), cv2.COLOR_RGB2BGR)
+    # read as skimage.data.astronaut() would, without the half second of skimage.io imports
+    path = Path(data.data_dir) / "astronaut.png"
+    portrait = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if portrait is None:
+        raise OSError(f"{path}: the astronaut portrait of scikit-image cannot be read")
     x1, y1, x2, y2 = _ASTRONAUT_FACE_BOX
     left, top, right, bottom = FACE_BOX_IN_IMAGE
     width, height = (x2 - x1) / (right - left), (y2 - y1) / (bottom - top)

@@ -287,10 +287,14 @@ def _shaded(scene: TableScene, obj: TableObject) -> _ShadedObject:
     to_light = LIGHT_M - points
     to_light /= np.linalg.norm(to_light, axis=1, keepdims=True)
     # either side of a surface may face the light (the inside of a mug, a bowl)
-    lit = np.abs(np.sum(_normals(points) * to_light, axis=1))
+    lit = np.abs(np.sum(scene.placed_normals(obj) * to_light, axis=1))
     shade = AMBIENT + (1.0 - AMBIENT) * lit
     bgr = np.asarray(obj.rgb[::-1], float) * shade[:, None]
-    _, cell = np.unique(np.floor(points / _CELL_M), axis=0, return_inverse=True)
+    cells = np.floor(points / _CELL_M).astype(np.int64)
+    cells -= cells.min(axis=0)
+    # one key per cell, ordered as the cells' (x, y, z): a 1-D unique is fast
+    keys = np.ravel_multi_index(cells.T, tuple(cells.max(axis=0) + 1))
+    _, cell = np.unique(keys, return_inverse=True)
     order = np.argsort(cell.ravel(), kind="stable")
     points, bgr = points[order], bgr[order]
     edges = np.concatenate([[0], np.flatnonzero(np.diff(cell.ravel()[order])) + 1, [len(points)]])
@@ -309,20 +313,6 @@ def _box_corners(points: np.ndarray) -> np.ndarray:
     return np.array(
         [[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
     )
-
-
-def _normals(points: np.ndarray, patches: int = 3000, neighbours: int = 12) -> np.ndarray:
-    """Unit surface normals of samples: the flattest direction of the neighbourhood of a
-    few thousand of them (every k-th: the samples are random already), each sample taking
-    the normal of the nearest of those."""
-    from scipy.spatial import cKDTree
-
-    centres = points[:: max(len(points) // patches, 1)]
-    _, near = cKDTree(points).query(centres, k=min(neighbours, len(points)))
-    patch = points[near] - points[near].mean(axis=1, keepdims=True)
-    _, axes = np.linalg.eigh(patch.transpose(0, 2, 1) @ patch)
-    _, nearest = cKDTree(centres).query(points)
-    return axes[nearest, :, 0]
 
 
 def _minimum_3x3(keys: np.ndarray) -> np.ndarray:
