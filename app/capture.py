@@ -139,12 +139,17 @@ def measure_pipeline(
     `alongside`, if given, runs in a thread of its own while the loop is measured (e.g.
     speech decoding) until the event it is handed is set; its figures join the result.
     """
+    from app.preload import preload
+    from app.tabletop import make_table_scene
     from geometry import Pinhole
     from hardware.sim import SimulatedCamera, walk_scenario
     from perception.face_detector import FaceDetector
     from states.follow_face import FollowFace, FollowSettings
 
+    preload()  # as a session has them by the time it follows, not at the first face
+
     world = walk_scenario(seed)
+    world.table = make_table_scene(seed=seed)  # the demo's room: the camera draws the table too
     camera = SimulatedCamera(world, 640, 480)
     camera.open()
     head = world.head

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import logging
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -18,6 +19,7 @@ import numpy as np
 
 from app.capture import CaptureThread, PipelineMeter
 from app.overlay import Sighting, VideoSink, annotate
+from app.preload import preload_in_background
 from app.recording import Recorder, truth_dict
 from app.report import FollowMeter
 from app.status import Person, StatusBoard, thumbnail
@@ -34,6 +36,9 @@ log = logging.getLogger(__name__)
 
 # After the last command, give the running activity this long before saying goodbye.
 LINGER_S = 2.0
+# SciPy is imported this many frames (a second at 30 Hz) into a session: not on the start's
+# path (the dashboard's first frames), and before a first "follow me" usually comes.
+PRELOAD_AFTER_FRAMES = 30
 # An object looked at stays drawn this many frames (5 s at 30 Hz), or until the next command.
 SIGHTING_FRAMES = 150
 
@@ -79,6 +84,8 @@ class Session:
         self._step: FollowStep | None = None
         self._seen: tuple[ObjectAnswer, bool] | None = None  # (answer, final), from the activity
         self._seen_frames = 0  # frames it has been drawn on
+        self._preload: threading.Thread | None = None
+        self._frames_seen = 0
         robot.on_follow_step = self._on_follow_step
         robot.on_object_seen = self._on_object_seen
         robot.on_job = self._on_job
@@ -212,6 +219,9 @@ class Session:
             self.status.close()
 
     def _record(self, frame, state: str, sighting: Sighting | None = None) -> FollowStep | None:
+        self._frames_seen += 1
+        if self._preload is None and self._frames_seen >= PRELOAD_AFTER_FRAMES:
+            self._preload = preload_in_background()
         step = self._step if state == "follow_face" else None
         self._step = None
         if self.video is not None:

@@ -6,7 +6,9 @@ Each run starts the real command on a fresh empty data directory (so the built-i
 model has to be trained) and polls the real server on 127.0.0.1 until /frame.jpg answers
 with a JPEG and /chart.svg with the chart; the seconds are counted from the process's
 start. It prints them per run, their p50 and max, and how far the model's training had got
-(it goes on in the background). Target (issue 15): within 3 s.
+(it goes on in the background). Target (issue 15): within 3 s. Whether Python keeps its
+bytecode (PYTHONDONTWRITEBYTECODE unset, the default) is said: without it every start
+compiles Eva's sources again.
 """
 
 from __future__ import annotations
@@ -84,7 +86,8 @@ def main() -> None:
     load = os.getloadavg()[0]
     print(
         f"eva demo --dashboard, empty data dir: p50 {np.median(seconds):.2f} s, "
-        f"max {max(seconds):.2f} s over {args.runs} runs (target 3 s; load average {load:.1f})"
+        f"max {max(seconds):.2f} s over {args.runs} runs (target 3 s; load average {load:.1f}; "
+        f"bytecode {'not ' if os.environ.get('PYTHONDONTWRITEBYTECODE') else ''}kept)"
     )
 
 

@@ -60,3 +60,23 @@ def test_learning_a_person_shows_a_progress_line_that_ends_with_the_enrollment(t
     assert done == sorted(done) and done[-1] == 9 and len(done) >= 5
     assert all(total == 10 for _, _, total in board.lines)
     assert board.snapshot().jobs == ()  # the line went when the enrollment ended
+
+
+def test_scipy_is_left_out_of_the_start_and_preloaded_beside_it():
+    """Importing a session's code loads no SciPy; the preload thread loads what the first
+    follow and "what is this" use, so neither imports it mid-stream."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; import app.runner, app.demo\n"
+        "assert not any(m.startswith('scipy') for m in sys.modules), 'scipy at start'\n"
+        "from app.preload import MODULES, preload_in_background\n"
+        "preload_in_background().join(60)\n"
+        "assert all(m in sys.modules for m in MODULES), 'not preloaded'\n"
+        "from perception import multi_tracker, segmentation\n"
+        "import scipy.optimize\n"
+        "print('ok')\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
