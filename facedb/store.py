@@ -192,28 +192,59 @@ class FaceDB:
         model: dict | None = None,
     ) -> PersonInfo:
         """Store a new person (or, with merge, more crops of one) and the model's metadata."""
+        name, encoded = self._encoded(name, faces)
+        with self._transaction() as db:
+            name = self._insert(db, name, encoded, merge)
+            self._set_model(db, model)
+        return next(p for p in self.people() if p.name == name)
+
+    def add_many(self, people: Iterable[tuple[str, Iterable[StoredFace]]]) -> list[PersonInfo]:
+        """Store several new people in one transaction: all of them or, on any error, none.
+
+        Two names of the batch that differ only in case are refused before anything is
+        written, as is a name already known.
+        """
+        batch = [self._encoded(name, faces) for name, faces in people]
+        seen: dict[str, str] = {}
+        for name, _ in batch:
+            if _key(name) in seen:
+                other = seen[_key(name)]
+                raise FaceDBError(f"{other!r} and {name!r} are the same name (case is ignored)")
+            seen[_key(name)] = name
+        with self._transaction() as db:
+            for name, encoded in batch:
+                self._insert(db, name, encoded, merge=False)
+        stored = {p.name: p for p in self.people()}
+        return [stored[name] for name, _ in batch]
+
+    @staticmethod
+    def _encoded(name: str, faces: Iterable[StoredFace]) -> tuple[str, list[tuple]]:
+        """The valid name and the crops as rows, coded before a transaction holds the lock."""
         name = validate_name(name)
         encoded = [(_png(f.image), f.t or time.time(), f.source, float(f.quality)) for f in faces]
         if not encoded:
             raise FaceDBError(f"person {name!r}: no face images to store")
-        with self._transaction() as db:
-            row = db.execute("SELECT id, name FROM people WHERE name_key = ?", (_key(name),))
-            found = row.fetchone()
-            if found and not merge:
-                raise FaceDBError(f"person {found[1]!r} is already known (use another name)")
-            if found:
-                person_id, name = found
-            else:
-                person_id = db.execute(
-                    "INSERT INTO people (name, name_key, created) VALUES (?, ?, ?)",
-                    (name, _key(name), time.time()),
-                ).lastrowid
-            db.executemany(
-                "INSERT INTO faces (person_id, png, t, source, quality) VALUES (?, ?, ?, ?, ?)",
-                [(person_id, *e) for e in encoded],
-            )
-            self._set_model(db, model)
-        return next(p for p in self.people() if p.name == name)
+        return name, encoded
+
+    @staticmethod
+    def _insert(db: sqlite3.Connection, name: str, encoded: list[tuple], merge: bool) -> str:
+        """Insert within the caller's transaction; the stored spelling of the name."""
+        found = db.execute("SELECT id, name FROM people WHERE name_key = ?", (_key(name),))
+        row = found.fetchone()
+        if row and not merge:
+            raise FaceDBError(f"{name!r}: person {row[1]!r} is already known (use another name)")
+        if row:
+            person_id, name = row
+        else:
+            person_id = db.execute(
+                "INSERT INTO people (name, name_key, created) VALUES (?, ?, ?)",
+                (name, _key(name), time.time()),
+            ).lastrowid
+        db.executemany(
+            "INSERT INTO faces (person_id, png, t, source, quality) VALUES (?, ?, ?, ?, ?)",
+            [(person_id, *e) for e in encoded],
+        )
+        return name
 
     def remove(self, name: str, model: dict | None = None) -> None:
         with self._transaction() as db:

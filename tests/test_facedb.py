@@ -74,6 +74,25 @@ def test_names_are_unique_ignoring_case_and_duplicates_change_nothing(tmp_path):
         assert [(p.name, p.images) for p in db.people()] == [("Anna", 3)]
 
 
+@pytest.mark.parametrize(
+    "second, why",
+    [
+        (("BOB", faces(1)), "'Bob' and 'BOB' are the same name"),
+        (("anna", faces(1)), "person 'Anna' is already known"),  # Bob is rolled back
+        (("R2D2", faces(1)), "only letters"),
+        (("Carl", []), "no face images"),
+    ],
+)
+def test_add_many_stores_the_whole_batch_or_nobody(tmp_path, second, why):
+    with FaceDB(tmp_path) as db:
+        db.add("Anna", faces(2))
+        with pytest.raises(FaceDBError, match=why):
+            db.add_many([("Bob", faces(1)), second])
+        assert [(p.name, p.images) for p in db.people()] == [("Anna", 2)]
+        added = db.add_many([("Bob", faces(1)), ("Carl", faces(2))])
+        assert [(p.name, p.images) for p in added] == [("Bob", 1), ("Carl", 2)]
+
+
 def test_rename_and_remove(tmp_path):
     with FaceDB(tmp_path) as db:
         db.add("Anna", faces(1))
