@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common
 from app.paths import data_dir
-from facedb import FaceDB, FaceDBError
+from facedb import FaceDB, FaceDBError, validate_name
 
 if TYPE_CHECKING:
     from facedb.store import StoredFace
@@ -41,7 +44,10 @@ def register(cli: Commands) -> None:
     rename.set_defaults(handler=_rename)
     export = sub.add_parser("export", help="write a person's face crops as PNG files")
     export.add_argument("name")
-    export.add_argument("dir")
+    export.add_argument("dir", help="the crops go into the new folder DIR/NAME")
+    export.add_argument(
+        "--force", action="store_true", help="DIR/NAME has files: replace it with the export"
+    )
     export.set_defaults(handler=_export)
     imp = sub.add_parser("import", help="enroll every person of DIR (one folder of crops each)")
     imp.add_argument("dir")
@@ -147,33 +153,112 @@ def _rename(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    import cv2
-
     with _db(args) as db:
         name = db.find(args.name) or args.name
         images, _ = db.faces(args.name)
-    out = Path(args.dir) / name
-    out.mkdir(parents=True, exist_ok=True)
-    for i, image in enumerate(images):
-        cv2.imwrite(str(out / f"{i:04d}.png"), image)
+    pngs = [_png_bytes(image, name, i) for i, image in enumerate(images)]
+    root = Path(args.dir)
+    out = root / name
+    if out.is_symlink():
+        raise FaceDBError(f"{out}: is a symbolic link; not exporting through it")
+    if out.exists() and not out.is_dir():
+        raise FaceDBError(f"{out}: exists and is not a folder")
+    if out.exists() and any(out.iterdir()) and not args.force:
+        raise FaceDBError(f"{out}: not empty; add --force to replace it with the export")
+    try:
+        root.mkdir(mode=0o700, parents=True, exist_ok=True)
+        staging = Path(tempfile.mkdtemp(prefix=f".{name}.export-", dir=root))  # 0700
+    except OSError as err:
+        raise FaceDBError(f"{root}: cannot create a folder in it ({err.strerror})") from None
+    try:
+        for i, png in enumerate(pngs):
+            _write_new(staging / f"{i:04d}.png", png, out)
+        _swap_in(staging, out)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
     print(f"wrote {len(images)} images of {name} to {out}")
     return 0
 
 
+def _png_bytes(image, name: str, i: int) -> bytes:
+    import cv2
+
+    ok, buf = cv2.imencode(".png", image)
+    if not ok:
+        raise FaceDBError(f"image {i} of {name}: could not be coded as PNG")
+    return buf.tobytes()
+
+
+def _write_new(path: Path, data: bytes, out: Path) -> None:
+    """Create `path` (0600; never an existing file or through a link) and write all of
+    `data` to disk, or raise naming it: cv2.imwrite only warns when a write fails."""
+    try:
+        flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+        fd = os.open(path, flags, 0o600)
+        try:
+            view = memoryview(data)
+            while view:
+                written = os.write(fd, view)
+                if written == 0:
+                    raise OSError(0, "no bytes written")
+                view = view[written:]
+            os.fsync(fd)  # on disk before the swap drops the old export
+        finally:
+            os.close(fd)
+    except OSError as err:
+        raise FaceDBError(
+            f"{out / path.name}: cannot write ({err.strerror}); nothing exported, "
+            f"{out} left as it was"
+        ) from None
+
+
+def _swap_in(staging: Path, out: Path) -> None:
+    """Put the finished `staging` folder at `out` by renames, the old `out` only dropped
+    once the new one is in place: no moment shows a mixture, a failure keeps the old one."""
+    try:
+        if not out.exists():
+            os.rename(staging, out)
+            return
+        old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
+        os.rename(out, old)  # onto an empty folder: allowed, and a link is moved, not followed
+        try:
+            os.rename(staging, out)
+        except OSError:
+            os.rename(old, out)
+            raise
+    except OSError as err:
+        raise FaceDBError(f"{out}: cannot put the export in place ({err.strerror})") from None
+    shutil.rmtree(old)  # rmtree does not follow links
+
+
 def _import(args: argparse.Namespace) -> int:
+    """Every folder of DIR, one person each, in one transaction: all of them or nobody."""
     root = Path(args.dir)
     if not root.is_dir():
         raise FaceDBError(f"{root}: not a folder")
     folders = sorted(p for p in root.iterdir() if p.is_dir())
     if not folders:
         raise FaceDBError(f"{root}: no person folders in it")
-    # Read and check everything first, so a bad folder adds nobody.
-    people = [(f.name, faces_from_dir(f, cropped=True)) for f in folders]
+    try:
+        names = [_folder_name(f) for f in folders]
+        people = [
+            (name, faces_from_dir(f, cropped=True)) for name, f in zip(names, folders, strict=True)
+        ]
+    except FaceDBError as err:
+        raise FaceDBError(f"{err}; nothing imported") from None
     with _db(args) as db:
-        taken = [db.find(name) for name, _ in people if db.find(name)]
-        if taken:
-            raise FaceDBError(f"{root}: already known, nothing imported: {', '.join(taken)}")
-        for name, faces in people:
-            info = db.add(name, faces)
-            print(f"imported {info.name}: {info.images} images")
+        try:
+            added = db.add_many(people)
+        except FaceDBError as err:
+            raise FaceDBError(f"{root}: {err}; nothing imported") from None
+    for info in added:
+        print(f"imported {info.name}: {info.images} images")
     return 0
+
+
+def _folder_name(folder: Path) -> str:
+    try:
+        return validate_name(folder.name)
+    except FaceDBError as err:
+        raise FaceDBError(f"{folder}: {err}") from None
