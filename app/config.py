@@ -1,11 +1,13 @@
 """Eva's configuration: one TOML file, every key defaulted, wrong keys and values named.
 
-Each [section] is a dataclass below; its fields are the keys. `load_config`
-reads a file over the defaults, `dump_toml` prints the effective configuration.
+Each [section] is a dataclass below; its fields are the keys; CHOICES and RANGES say
+which values each may take. `load_config` reads a file over the defaults, `set_value`
+sets one key, both checking it; `dump_toml` prints the effective configuration.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import tomllib
 from dataclasses import dataclass, field
@@ -153,6 +155,81 @@ CHOICES = {
 }
 
 
+@dataclass(frozen=True)
+class Range:
+    """The values a numeric key may take: low..high, each end in or out; NaN never is."""
+
+    low: float
+    high: float
+    low_open: bool = False
+    high_open: bool = False
+    why: str = ""
+
+    def __contains__(self, value: float) -> bool:
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return above and below
+
+    def __str__(self) -> str:
+        left, right = "(" if self.low_open else "[", ")" if self.high_open else "]"
+        return f"{left}{_number(self.low)}, {_number(self.high)}{right}"
+
+
+def _number(value: float) -> str:
+    return str(int(value)) if float(value).is_integer() else f"{value:g}"
+
+
+_SERVO_DEG = Range(-180.0, 180.0, why="a servo turns at most 180 degrees either way")
+_POSITIVE = Range(0.0, 1e9, low_open=True)
+_SECONDS = Range(0.0, 3600.0)
+_PIXELS = Range(16, 8192, why="pixels")
+_SPEED_DPS = Range(0.0, 3600.0, low_open=True, why="degrees per second")
+
+# Every numeric key not in CHOICES, with the values Eva can work with (for a list, each
+# element); tests/test_config.py fails on a numeric key that is in neither.
+RANGES: dict[tuple[str, str], Range] = {
+    ("camera", "width"): _PIXELS,
+    ("camera", "height"): _PIXELS,
+    ("camera", "fov_deg"): Range(0.0, 180.0, True, True, why="degrees"),
+    ("head", "pan_min"): _SERVO_DEG,
+    ("head", "pan_max"): _SERVO_DEG,
+    ("head", "tilt_min"): _SERVO_DEG,
+    ("head", "tilt_max"): _SERVO_DEG,
+    ("head", "max_speed_dps"): _SPEED_DPS,
+    ("head", "max_accel_dps2"): Range(0.0, 100_000.0, low_open=True, why="degrees per s^2"),
+    ("head", "baud"): Range(7843, 4_500_000, why="an AX-12A's slowest, an X430's fastest"),
+    ("head", "speed_dps"): _SPEED_DPS,
+    ("head", "retries"): Range(0, 20),
+    ("head", "pan_id"): Range(0, 252, why="Dynamixel ids"),
+    ("head", "pan_zero_offset_deg"): _SERVO_DEG,
+    ("head", "tilt_id"): Range(0, 252, why="Dynamixel ids"),
+    ("head", "tilt_zero_offset_deg"): _SERVO_DEG,
+    ("speaker", "rate"): Range(80, 450, why="espeak-ng's words per minute"),
+    ("detector", "scale_factor"): Range(1.0, 2.0, True, True),
+    ("detector", "min_neighbors"): Range(0, 100),
+    ("detector", "min_size"): Range(1, 8192, why="pixels"),
+    ("detector", "full_frame_scale"): Range(0.1, 1.0),
+    ("follow", "confirm_hits"): Range(1, 1000),
+    ("follow", "full_scan_every"): Range(1, 10_000, why="frames"),
+    ("follow", "scan_after_s"): _SECONDS,
+    ("follow", "scan_hold_s"): _SECONDS,
+    ("follow", "q_position"): _POSITIVE,
+    ("follow", "q_velocity"): _POSITIVE,
+    ("follow", "r"): _POSITIVE,
+    ("sim", "seed"): Range(0, 2**32 - 1),
+    ("sim", "fps"): Range(0.0, 240.0, low_open=True, why="frames per second"),
+    ("faces", "images_per_person"): Range(1, 1000),
+    ("faces", "min_sharpness"): Range(0.0, 1e6),
+    ("faces", "min_face_px"): Range(1, 8192, why="pixels"),
+    ("faces", "vote_decay"): Range(0.0, 1.0),
+    ("objects", "frames"): Range(1, 100),
+    ("speech", "confidence_threshold"): Range(0.0, 1.0),
+    ("dashboard", "port"): Range(1, 65535),
+}
+# (section, lower key, upper key): the lower must lie below the upper.
+ORDERED = (("head", "pan_min", "pan_max"), ("head", "tilt_min", "tilt_max"))
+
+
 def load_config(path: str | Path | None = None) -> Config:
     """The defaults, overridden by the TOML file at `path` if given."""
     config = Config()
@@ -171,7 +248,9 @@ def load_config(path: str | Path | None = None) -> Config:
 
 
 def apply(config: Config, data: dict[str, Any], origin: str = "config") -> Config:
-    """Set the keys of `data` ({section: {key: value}}) on `config`, checking each."""
+    """Set the keys of `data` ({section: {key: value}}) on `config`, checking each; when one
+    is wrong, `config` is left as it was and the ConfigError names it."""
+    candidate = copy.deepcopy(config)
     sections = {f.name: f for f in dataclasses.fields(config)}
     for section, values in data.items():
         if section not in sections:
@@ -180,7 +259,7 @@ def apply(config: Config, data: dict[str, Any], origin: str = "config") -> Confi
             )
         if not isinstance(values, dict):
             raise ConfigError(f"{origin}: [{section}] must be a table of keys")
-        target = getattr(config, section)
+        target = getattr(candidate, section)
         hints = get_type_hints(type(target))
         for key, value in values.items():
             if key not in hints:
@@ -189,31 +268,35 @@ def apply(config: Config, data: dict[str, Any], origin: str = "config") -> Confi
             setattr(target, key, _checked(f"{section}.{key}", hints[key], value, origin))
             choices = CHOICES.get((section, key))
             if choices and value not in choices:
-                raise ConfigError(
-                    f"{origin}: {section}.{key} = {value!r} is not one of {', '.join(choices)}"
-                )
-    _check_ranges(config, origin)
+                named = ", ".join(map(str, choices))
+                raise ConfigError(f"{origin}: {section}.{key} = {value!r} is not one of {named}")
+    _check_ranges(candidate, origin)
+    for section in sections:
+        vars(getattr(config, section)).update(vars(getattr(candidate, section)))
     return config
 
 
 def _check_ranges(config: Config, origin: str) -> None:
-    """Values of the right type that no device could work with."""
-    problems = []
-    if config.camera.width <= 0 or config.camera.height <= 0:
-        problems.append("camera.width and camera.height must be positive")
-    fov = config.camera.fov_deg
-    if len(fov) != 2 or not all(0 < v < 180 for v in fov):
-        problems.append("camera.fov_deg must be [horizontal, vertical], each between 0 and 180")
-    if config.head.pan_min >= config.head.pan_max or config.head.tilt_min >= config.head.tilt_max:
-        problems.append("head pan_min/tilt_min must be below pan_max/tilt_max")
-    if config.head.max_speed_dps <= 0 or config.head.max_accel_dps2 <= 0:
-        problems.append("head.max_speed_dps and head.max_accel_dps2 must be positive")
-    if config.sim.fps <= 0:
-        problems.append("sim.fps must be positive")
-    if not 1.0 < config.detector.scale_factor < 2.0:
-        problems.append("detector.scale_factor must lie between 1 and 2")
-    if not 0.1 <= config.detector.full_frame_scale <= 1.0:
-        problems.append("detector.full_frame_scale must lie between 0.1 and 1")
+    """Values of the right type that no device could work with, each named with its range."""
+    problems, wrong = [], set()
+    for (section, key), allowed in RANGES.items():
+        value = getattr(getattr(config, section), key)
+        if not all(v in allowed for v in (value if isinstance(value, list) else [value])):
+            why = f" ({allowed.why})" if allowed.why else ""
+            each = "each " if isinstance(value, list) else ""
+            problems.append(f"{section}.{key} = {value!r}: {each}must lie in {allowed}{why}")
+            wrong.add((section, key))
+    if len(config.camera.fov_deg) != 2:
+        problems.append("camera.fov_deg must be [horizontal, vertical]")
+    for section, low, high in ORDERED:
+        values = getattr(config, section)
+        if {(section, low), (section, high)} & wrong:
+            continue  # already named
+        if not getattr(values, low) < getattr(values, high):
+            problems.append(
+                f"{section}.{low} = {getattr(values, low)!r} must lie below"
+                f" {section}.{high} = {getattr(values, high)!r}"
+            )
     if problems:
         raise ConfigError(f"{origin}: " + "; ".join(problems))
 
