@@ -107,7 +107,8 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
             microphone.close()
     report = make_report(session, chart, time.perf_counter() - started)
     if options.report:
-        Path(options.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        text = json.dumps(report, indent=2, allow_nan=False)  # a NaN would be no JSON
+        Path(options.report).write_text(text + "\n", encoding="utf-8")
     for problem in chart.problems:
         print(f"eva: {problem}", file=sys.stderr)
     if report["exit"] != "end":

@@ -8,6 +8,7 @@ to the transcript; a transcript that is no command must yield no intent.
 from __future__ import annotations
 
 import csv
+import math
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -36,9 +37,11 @@ class SpeechScores:
     errors: tuple[str, ...] = field(default=(), compare=False)
 
     def as_json(self) -> dict:
+        """The figures for JSON: null for one no file defined (an accuracy without commands,
+        a speed without audio), as NaN is no JSON."""
         scores = asdict(self)
         return {
-            key: scores[key]
+            key: None if isinstance(scores[key], float) and math.isnan(scores[key]) else scores[key]
             for key in (
                 "utterances",
                 "commands",

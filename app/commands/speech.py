@@ -148,10 +148,10 @@ def _eval_speech(args: argparse.Namespace) -> int:
     finally:  # also before the error of a manifest with no usable file
         bar.finish()
         tell_left_out(skipped, args.manifest)
-    summary = scores.as_json()
-    print(json.dumps(summary, indent=2))
+    text = json.dumps(scores.as_json(), indent=2, allow_nan=False)
+    print(text)
     if args.json:
-        Path(args.json).write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+        Path(args.json).write_text(text + "\n", encoding="utf-8")
     return 0
 
 

@@ -1,13 +1,16 @@
 """Configuration values of the right type but out of range are refused where they are read,
 naming the key and its range, instead of failing later (a modulo by zero, an allocation
-traceback) or never (a session at NaN frames per second runs until killed)."""
+traceback) or never (a session at NaN frames per second runs until killed); and figures
+that input leaves undefined are written as JSON's null, never as NaN."""
 
+import json
 import subprocess
 import sys
 import tomllib
 
 import pytest
 
+from app.cli import main
 from app.config import ConfigError, load_config, set_value
 
 FOUND = [
@@ -65,3 +68,27 @@ def test_eva_run_with_an_unusable_fps_says_so_in_one_line_and_exits(tmp_path, fp
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1, done.stderr
     assert "sim.fps" in lines[0] and "(0, 240]" in lines[0]
+
+
+def strict_json(text: str):
+    """JSON as the standard has it: NaN and Infinity, which Python's json reads, refused."""
+
+    def refuse(constant: str):
+        raise ValueError(f"{constant} is not JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_eval_speech_on_a_header_only_manifest_writes_json_with_null_figures(tmp_path, capsys):
+    """Not a configuration value, but the same kind of bad input: with no file, no accuracy
+    or speed is defined, and NaN (what it wrote) is no JSON."""
+    pytest.importorskip("pocketsphinx")
+    manifest, out = tmp_path / "m.csv", tmp_path / "scores.json"
+    manifest.write_text("file,transcript\n", encoding="utf-8")
+    argv = ["eval", "speech", "--manifest", str(manifest), "--engine", "pocketsphinx"]
+    assert main([*argv, "--json", str(out)]) == 0
+    scores = strict_json(out.read_text(encoding="utf-8"))
+    assert scores["utterances"] == 0 and scores["commands"] == 0
+    assert scores["intent_accuracy"] is None and scores["rtf"] is None
+    assert scores["latency_ms_p95"] is None
+    assert strict_json(capsys.readouterr().out) == scores
