@@ -59,11 +59,13 @@ class TrackerScore:
     center_error_px: float
     ms_per_frame: float
 
-    def as_dict(self) -> dict[str, float]:
+    def as_dict(self) -> dict[str, float | None]:
+        """The figures for JSON: a centre error of no tracked frame at all is null."""
+        error = self.center_error_px
         return {
             "success_rate": round(self.success_rate, 4),
             "fppf": round(self.fppf, 4),
-            "center_error_px": round(self.center_error_px, 2),
+            "center_error_px": None if np.isnan(error) else round(error, 2),
             "ms_per_frame": round(self.ms_per_frame, 2),
         }
 

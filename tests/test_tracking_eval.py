@@ -128,3 +128,13 @@ def test_tracking_beats_raw_detections_on_otb_girl():
     assert particle.success_rate > baseline.success_rate + 0.15
     assert particle.success_rate >= 0.9
     assert particle.fppf <= 0.05
+
+
+def test_a_tracker_that_never_found_the_face_has_a_null_centre_error_in_json():
+    import json
+    import math
+
+    from app.tracking_eval import TrackerScore
+
+    score = TrackerScore(success_rate=0.0, fppf=0.5, center_error_px=math.nan, ms_per_frame=3.0)
+    assert json.loads(json.dumps(score.as_dict(), allow_nan=False))["center_error_px"] is None

@@ -62,7 +62,7 @@ def _eval_tracking(args: argparse.Namespace) -> int:
             f"centre error {score.center_error_px:.1f} px  {score.ms_per_frame:.1f} ms/frame"
         )
     if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+        Path(args.json).write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
     if args.plot:
         plot(sequence, runs, args.plot)
     return 0
