@@ -1,8 +1,9 @@
 """Object models on disk: saving and loading them safely, and the cached built-in model.
 
 Models are stored with skops, never pickle: loading refuses any type that is not a plain
-scikit-learn/numpy one, since a model file may come from anyone. perception/ trains and
-uses models; keeping files is the app's business.
+scikit-learn/numpy one, since a model file may come from anyone, and checks every value
+and array of what it loaded, since the trees' compiled code trusts them. perception/
+trains and uses models; keeping files is the app's business.
 """
 
 from __future__ import annotations
@@ -232,8 +233,10 @@ def _tree_problem(tree: object, n_features: int, n_classes: int) -> str | None:
     if not 1 <= count <= tree.capacity:  # the arrays below are `count` long: check first
         return f"node_count {count} outside 1..{tree.capacity} (its nodes)"
     value = tree.value  # (nodes, outputs, classes): one output of the forest's classes
-    if value.shape != (count, 1, n_classes) or not (np.isfinite(value) & (value >= 0)).all():
-        return f"values of shape {value.shape}, not ({count}, 1, {n_classes}) finite counts"
+    if value.shape != (count, 1, n_classes):
+        return f"values of shape {value.shape}, not ({count}, 1, {n_classes})"
+    if not (np.isfinite(value) & (value >= 0)).all():
+        return "a value that is not a finite count"
     left, right = tree.children_left, tree.children_right
     feature, threshold = tree.feature, tree.threshold
     nodes = np.arange(count)

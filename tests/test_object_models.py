@@ -5,7 +5,7 @@ import pickle
 import numpy as np
 import pytest
 
-from app.object_models import FORMAT, default_model, load_model, save_model
+from app.object_models import FEATURES, FORMAT, default_model, load_model, save_model
 from perception.esf import EsfSettings
 from perception.object_classifier import ModelError, ObjectClassifier, ObjectModel, view_descriptors
 from perception.procedural_objects import CLASSES, make_object
@@ -74,3 +74,17 @@ def test_default_model_is_trained_once_then_loaded_from_the_data_dir(tmp_path):
     (tmp_path / "objects" / "default.skops").write_bytes(b"garbage")
     rebuilt = default_model(tmp_path, instances=1, views=1, progress=progress)
     assert len(trained) == 2 * steps and rebuilt.classes == first.classes
+
+
+def test_every_setting_a_classifier_may_be_trained_with_loads_back(tmp_path):
+    """The load checks refuse malformed files (tests/bad_input/test_crafted_models.py),
+    not models trained with other legal scikit-learn settings."""
+    rng = np.random.default_rng(1)
+    X, y = rng.random((30, FEATURES)), np.array(["cup", "mug", "vase"] * 10)
+    for k, (features, seed) in enumerate([(0.5, None), (7, 3), ("log2", 0), (None, 1)]):
+        classifier = ObjectClassifier(n_estimators=2, max_features=features, random_state=seed)
+        model = ObjectModel(classifier.fit(X, y), EsfSettings(samples=500), ViewSettings(), "t")
+        save_model(model, tmp_path / f"m{k}.skops")
+        back = load_model(tmp_path / f"m{k}.skops")
+        assert back.classes == ("cup", "mug", "vase") and back.esf.samples == 500
+        assert (back.classifier.predict(X) == model.classifier.predict(X)).all()

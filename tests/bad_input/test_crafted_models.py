@@ -99,6 +99,10 @@ def nan_threshold(nodes, values):
     nodes["threshold"][0] = np.nan
 
 
+def nan_value(nodes, values):
+    values[0, 0, 0] = np.nan
+
+
 def three_classes(nodes, values):
     return np.zeros((len(nodes), 1, 3))
 
@@ -135,6 +139,7 @@ SAFE = {
         poke_tree(three_classes, n_classes=3),
         r"tree 0: values of shape \(\d+, 1, 3\), not \(\d+, 1, 2\)",
     ),
+    "NaN value": (poke_tree(nan_value), "tree 0: a value that is not a finite count"),
     "missing params": (_delete("params"), r"keys missing: \['params'\]"),
     "unexpected key": (_set("extra", 1), r"unexpected: \['extra'\]"),
     "params not a dict": (_set("params", [3]), "params must be a dict"),
