@@ -126,8 +126,8 @@ def _prepare_objects(robot, board, background: bool) -> None:
     if objects is None:
         return
     objects.background = background
-    bar = TerminalBar("preparing the object model", unit="step")
     job = "preparing the object model"
+    bar = TerminalBar(job)
 
     def show(done: int, total: int, what: str, finished: bool) -> None:
         if not finished:

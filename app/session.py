@@ -129,6 +129,12 @@ class Session:
         )
         return Sighting(outline, f"{answer.label} {round(100 * answer.probability)} %", final)
 
+    def _preload_when_running(self) -> None:
+        """Every frame: a second into the session, SciPy is imported beside it (app/preload)."""
+        self._frames_seen += 1
+        if self._preload is None and self._frames_seen >= PRELOAD_AFTER_FRAMES:
+            self._preload = preload_in_background()
+
     def deliver(self, t: float, command: TimedCommand, source: str = "script") -> None:
         """Hand one command to the chart and note how fast a running activity let go."""
         self._seen = None  # a new command: the last object looked at is no longer the topic
@@ -219,9 +225,7 @@ class Session:
             self.status.close()
 
     def _record(self, frame, state: str, sighting: Sighting | None = None) -> FollowStep | None:
-        self._frames_seen += 1
-        if self._preload is None and self._frames_seen >= PRELOAD_AFTER_FRAMES:
-            self._preload = preload_in_background()
+        self._preload_when_running()
         step = self._step if state == "follow_face" else None
         self._step = None
         if self.video is not None:

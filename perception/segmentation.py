@@ -16,14 +16,16 @@ cost it on real Kinect clouds (the labelled mOSD scenes), and each has a fix her
 
 Everything runs on 5 mm voxels with k-d tree neighbourhoods, so organised and
 unorganised clouds are treated alike.
+
+SciPy's sparse graphs and k-d trees are imported in the functions that use them: at the
+top they cost every start of Eva half a second, for the first "what is this".
 """
 
 from __future__ import annotations
 
-# SciPy's sparse graphs and k-d trees are imported in the functions that use them: at the
-# top they cost every start of Eva half a second, for the first "what is this".
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from perception.pointcloud import Cloud, CloudError
@@ -449,3 +451,14 @@ def object_iou(truth: np.ndarray, labels: np.ndarray) -> list[float]:
             best = max(best, inter / np.count_nonzero(segment_mask | mine))
         scores.append(best)
     return scores
+
+
+def outline_directions(points: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """The convex hull of points (camera frame: x right, y down, z forward) as directions,
+    degrees right of and below the optical axis (the overlay draws it for any camera)."""
+    points = points[np.isfinite(points).all(axis=1) & (points[:, 2] > 0)]
+    if len(points) < 3:
+        return ()
+    directions = np.degrees(np.arctan2(points[:, :2], points[:, 2:3])).astype(np.float32)
+    hull = cv2.convexHull(directions).reshape(-1, 2)
+    return tuple((float(r), float(d)) for r, d in hull)

@@ -21,7 +21,7 @@ from hardware.depth_protocol import DepthCamera, DepthFrame
 from hardware.protocols import Clock, HeadPose, PanTiltHead
 from perception.object_classifier import Prediction
 from perception.pointcloud import Cloud, CloudError
-from perception.segmentation import SegmentSettings, object_in_front, segment
+from perception.segmentation import SegmentSettings, object_in_front, outline_directions, segment
 from states.replies import say
 
 
@@ -101,21 +101,8 @@ def classify_cloud(
         prediction.probability,
         len(target),
         offset_deg=offset,
-        outline_deg=outline_of(points),
+        outline_deg=outline_directions(points),
     )
-
-
-def outline_of(points: np.ndarray) -> tuple[tuple[float, float], ...]:
-    """The convex hull of points (camera frame: x right, y down, z forward) as directions,
-    degrees right of and below the optical axis."""
-    import cv2
-
-    points = points[np.isfinite(points).all(axis=1) & (points[:, 2] > 0)]
-    if len(points) < 3:
-        return ()
-    directions = np.degrees(np.arctan2(points[:, :2], points[:, 2:3])).astype(np.float32)
-    hull = cv2.convexHull(directions).reshape(-1, 2)
-    return tuple((float(r), float(d)) for r, d in hull)
 
 
 class ClassifyObject:

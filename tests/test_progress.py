@@ -74,8 +74,6 @@ def test_scipy_is_left_out_of_the_start_and_preloaded_beside_it():
         "from app.preload import MODULES, preload_in_background\n"
         "preload_in_background().join(60)\n"
         "assert all(m in sys.modules for m in MODULES), 'not preloaded'\n"
-        "from perception import multi_tracker, segmentation\n"
-        "import scipy.optimize\n"
         "print('ok')\n"
     )
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)

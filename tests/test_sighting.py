@@ -83,3 +83,23 @@ def test_find_shows_each_look_of_the_scan_then_the_object_found(tmp_path, data_d
     u, v = _true_pixel(robot, "banana", head)
     outline = sighting.outline.astype(np.float32).reshape(-1, 1, 2)
     assert cv2.pointPolygonTest(outline, (float(u), float(v)), True) > -15
+
+
+def test_the_page_names_the_object_looked_at_and_whether_it_is_the_answer():
+    from app.dashboard import page_json
+    from app.overlay import Sighting
+    from hardware.protocols import Frame
+
+    board = StatusBoard()
+    image = np.zeros((48, 64, 3), np.uint8)
+    outline = np.array([(10, 10), (30, 10), (30, 30)], float)
+    board.frame(
+        Frame(0.0, image, 1), "classify_object", sighting=Sighting(outline, "bowl 40 %", False)
+    )
+    assert page_json(board.snapshot())["seen"] == {"label": "bowl 40 %", "final": False}
+    board.frame(
+        Frame(0.1, image, 2), "classify_object", sighting=Sighting(outline, "mug 94 %", True)
+    )
+    assert page_json(board.snapshot())["seen"] == {"label": "mug 94 %", "final": True}
+    board.frame(Frame(0.2, image, 3), "main")
+    assert page_json(board.snapshot())["seen"] is None
