@@ -127,6 +127,15 @@ class DashboardConfig:
 
 
 @dataclass
+class RosConfig:
+    enabled: bool = False  # true: every session is a ROS 2 peer (as `eva run --ros`)
+    domain_id: int = -1  # the DDS domain; -1: $ROS_DOMAIN_ID, else 0
+    namespace: str = "/eva"  # of every topic but /diagnostics: one per Eva on a domain
+    camera: str = "annotated"  # the camera topic: "annotated", "raw" or "off"
+    camera_hz: float = 5.0  # at most this many images a second
+
+
+@dataclass
 class Config:
     camera: CameraConfig = field(default_factory=CameraConfig)
     head: HeadConfig = field(default_factory=HeadConfig)
@@ -138,6 +147,7 @@ class Config:
     objects: ObjectsConfig = field(default_factory=ObjectsConfig)
     speech: SpeechConfig = field(default_factory=SpeechConfig)
     dashboard: DashboardConfig = field(default_factory=DashboardConfig)
+    ros: RosConfig = field(default_factory=RosConfig)
 
 
 CHOICES = {
@@ -152,6 +162,7 @@ CHOICES = {
     ("speech", "adaptation"): ("none", "espeak"),
     ("speaker", "kind"): ("auto", "espeak", "transcript"),
     ("sim", "scenario"): ("walk", "poster"),
+    ("ros", "camera"): ("annotated", "raw", "off"),
 }
 
 
@@ -225,6 +236,8 @@ RANGES: dict[tuple[str, str], Range] = {
     ("objects", "frames"): Range(1, 100),
     ("speech", "confidence_threshold"): Range(0.0, 1.0),
     ("dashboard", "port"): Range(1, 65535),
+    ("ros", "domain_id"): Range(-1, 232, why="ROS 2's domain ids; -1: $ROS_DOMAIN_ID"),
+    ("ros", "camera_hz"): Range(0.0, 30.0, low_open=True, why="images per second"),
 }
 # (section, lower key, upper key): the lower must lie below the upper.
 ORDERED = (("head", "pan_min", "pan_max"), ("head", "tilt_min", "tilt_max"))
