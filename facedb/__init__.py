@@ -1,5 +1,6 @@
 """The local database of known people and their face crops (SQLite, one transaction a change)."""
 
-from facedb.store import FaceDB, FaceDBError, PersonInfo, validate_name
+from facedb.names import FaceDBError, validate_name
+from facedb.store import FaceDB, PersonInfo
 
 __all__ = ["FaceDB", "FaceDBError", "PersonInfo", "validate_name"]

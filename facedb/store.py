@@ -10,22 +10,20 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import sqlite3
 import threading
 import time
-import unicodedata
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from facedb.names import FaceDBError, checked_name, key, skeleton, validate_name
+
 if TYPE_CHECKING:  # imported where images are coded: `eva people list` needs neither
     import numpy as np
 
 FILE_NAME = "faces.sqlite3"
-MAX_NAME = 40
-_NAME = re.compile(r"^[^\W\d_]+(?:[ '\-][^\W\d_]+|[' \-])*$")
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS people (
@@ -47,10 +45,6 @@ CREATE TABLE IF NOT EXISTS model (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 """
 
 
-class FaceDBError(ValueError):
-    """A name, person or database file the face database cannot use; the message names it."""
-
-
 @dataclass(frozen=True)
 class PersonInfo:
     name: str
@@ -67,25 +61,8 @@ class StoredFace:
     t: float = 0.0  # capture time (seconds since the epoch); 0: now
 
 
-def validate_name(name: str) -> str:
-    """The name, stripped and NFC-normalised; FaceDBError if it is not a person's name."""
-    if not isinstance(name, str):
-        raise FaceDBError(f"name {name!r}: must be text")
-    if any(unicodedata.category(c).startswith("C") for c in name):
-        raise FaceDBError(f"name {name!r}: control characters are not allowed")
-    clean = unicodedata.normalize("NFC", name.strip(" "))
-    if not clean:
-        raise FaceDBError("name '': a name needs at least one letter")
-    if len(clean) > MAX_NAME:
-        raise FaceDBError(f"name {clean!r}: longer than {MAX_NAME} characters")
-    if not _NAME.match(clean):
-        raise FaceDBError(
-            f"name {clean!r}: only letters, spaces, hyphens and apostrophes are allowed"
-        )
-    return clean
-
-
 def _key(name: str) -> str:
+    """The name_key column: the name case-folded (a unique index; older versions' rule)."""
     return name.casefold()
 
 
@@ -157,11 +134,22 @@ class FaceDB:
         return [p.name for p in self.people()]
 
     def find(self, name: str) -> str | None:
-        """The stored spelling of `name` (case ignored), or None."""
-        rows = self._read(
-            "SELECT name FROM people WHERE name_key = ?", (_key(validate_name(name)),)
-        )
-        return rows[0][0] if rows else None
+        """The stored spelling of `name` (case and compatibility forms ignored), or None.
+
+        Any stored name is found, also one a new person could no longer be given.
+        """
+        with self._lock:
+            found = _stored(self._db, name)
+        return found[1] if found else None
+
+    def new_name(self, name: str) -> str:
+        """`name` as a new person's name; FaceDBError if it is no name, is known or looks
+        like a known one (so a caller can ask before collecting faces)."""
+        with self._lock:
+            found = _stored(self._db, name)
+            if found:
+                raise FaceDBError(f"{name!r}: person {found[1]!r} is already known")
+            return _new_name(self._db, name)
 
     def faces(self, name: str | None = None) -> tuple[list[np.ndarray], list[str]]:
         """Every stored crop (of one person, or of all) and whose it is."""
@@ -171,8 +159,8 @@ class FaceDB:
         query = "SELECT p.name, f.png FROM faces f JOIN people p ON p.id = f.person_id"
         args: tuple = ()
         if name is not None:
-            query += " WHERE p.name_key = ?"
-            args = (_key(self._existing(name)),)
+            query += " WHERE p.id = ?"
+            args = (self._existing(name)[0],)
         images, names = [], []
         for person, png in self._read(query + " ORDER BY f.id", args):
             images.append(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE))
@@ -191,8 +179,11 @@ class FaceDB:
         merge: bool = False,
         model: dict | None = None,
     ) -> PersonInfo:
-        """Store a new person (or, with merge, more crops of one) and the model's metadata."""
-        name, encoded = self._encoded(name, faces)
+        """Store a new person (or, with merge, more crops of one) and the model's metadata.
+
+        A new person's name must pass `validate_name` and look like nobody known.
+        """
+        name, encoded = self._encoded(checked_name(name, "NFC"), faces)
         with self._transaction() as db:
             name = self._insert(db, name, encoded, merge)
             self._set_model(db, model)
@@ -201,16 +192,16 @@ class FaceDB:
     def add_many(self, people: Iterable[tuple[str, Iterable[StoredFace]]]) -> list[PersonInfo]:
         """Store several new people in one transaction: all of them or, on any error, none.
 
-        Two names of the batch that differ only in case are refused before anything is
-        written, as is a name already known.
+        Two names of the batch that are the same (case ignored) or look alike are refused
+        before anything is written, as is a name already known or looking like one.
         """
-        batch = [self._encoded(name, faces) for name, faces in people]
-        seen: dict[str, str] = {}
-        for name, _ in batch:
-            if _key(name) in seen:
-                other = seen[_key(name)]
-                raise FaceDBError(f"{other!r} and {name!r} are the same name (case is ignored)")
-            seen[_key(name)] = name
+        batch = [self._encoded(validate_name(name), faces) for name, faces in people]
+        for k, (name, _) in enumerate(batch):
+            for other, _ in batch[:k]:
+                if key(other) == key(name):
+                    raise FaceDBError(f"{other!r} and {name!r} are the same name (case is ignored)")
+                if skeleton(other) == skeleton(name):
+                    raise FaceDBError(f"{other!r} and {name!r} look alike; choose another name")
         with self._transaction() as db:
             for name, encoded in batch:
                 self._insert(db, name, encoded, merge=False)
@@ -219,8 +210,7 @@ class FaceDB:
 
     @staticmethod
     def _encoded(name: str, faces: Iterable[StoredFace]) -> tuple[str, list[tuple]]:
-        """The valid name and the crops as rows, coded before a transaction holds the lock."""
-        name = validate_name(name)
+        """The crops as rows, coded before a transaction holds the lock."""
         encoded = [(_png(f.image), f.t or time.time(), f.source, float(f.quality)) for f in faces]
         if not encoded:
             raise FaceDBError(f"person {name!r}: no face images to store")
@@ -229,13 +219,13 @@ class FaceDB:
     @staticmethod
     def _insert(db: sqlite3.Connection, name: str, encoded: list[tuple], merge: bool) -> str:
         """Insert within the caller's transaction; the stored spelling of the name."""
-        found = db.execute("SELECT id, name FROM people WHERE name_key = ?", (_key(name),))
-        row = found.fetchone()
-        if row and not merge:
-            raise FaceDBError(f"{name!r}: person {row[1]!r} is already known (use another name)")
-        if row:
-            person_id, name = row
+        found = _stored(db, name)
+        if found and not merge:
+            raise FaceDBError(f"{name!r}: person {found[1]!r} is already known (use another name)")
+        if found:
+            person_id, name = found
         else:
+            name = _new_name(db, name)
             person_id = db.execute(
                 "INSERT INTO people (name, name_key, created) VALUES (?, ?, ?)",
                 (name, _key(name), time.time()),
@@ -248,18 +238,20 @@ class FaceDB:
 
     def remove(self, name: str, model: dict | None = None) -> None:
         with self._transaction() as db:
-            db.execute("DELETE FROM people WHERE name_key = ?", (_key(self._existing(name)),))
+            db.execute("DELETE FROM people WHERE id = ?", (self._existing(name)[0],))
             self._set_model(db, model)
 
     def rename(self, old: str, new: str) -> None:
-        old, new = self._existing(old), validate_name(new)
+        """Give a known person a new name, which must be one a new person could have."""
+        (person_id, old), new = self._existing(old), validate_name(new)
         with self._transaction() as db:
-            taken = self.find(new)
-            if taken is not None and _key(taken) != _key(old):
-                raise FaceDBError(f"cannot rename {old!r}: {taken!r} is already known")
+            taken = _stored(db, new)
+            if taken is not None and taken[0] != person_id:
+                raise FaceDBError(f"cannot rename {old!r}: {taken[1]!r} is already known")
+            _new_name(db, new, but=person_id)
             db.execute(
-                "UPDATE people SET name = ?, name_key = ? WHERE name_key = ?",
-                (new, _key(new), _key(old)),
+                "UPDATE people SET name = ?, name_key = ? WHERE id = ?",
+                (new, _key(new), person_id),
             )
 
     def set_model(self, model: dict) -> None:
@@ -274,8 +266,9 @@ class FaceDB:
                 [(k, json.dumps(v)) for k, v in model.items()],
             )
 
-    def _existing(self, name: str) -> str:
-        found = self.find(name)
+    def _existing(self, name: str) -> tuple[int, str]:
+        with self._lock:
+            found = _stored(self._db, name)
         if found is None:
             raise FaceDBError(
                 f"person {name!r} is not known (known: {', '.join(self.names()) or 'nobody'})"
@@ -284,6 +277,28 @@ class FaceDB:
 
     def _transaction(self):
         return _Transaction(self._db, self._lock)
+
+
+def _stored(db: sqlite3.Connection, name: str) -> tuple[int, str] | None:
+    """(id, stored name) of the person called `name`: the same letters ignoring case first,
+    else the same name ignoring compatibility forms too (older versions stored names NFC,
+    so a full-width "Ａnna" may be stored as it was typed)."""
+    name = checked_name(name, "NFC")
+    rows = db.execute("SELECT id, name FROM people").fetchall()
+    return next((r for r in rows if _key(r[1]) == _key(name)), None) or next(
+        (r for r in rows if key(r[1]) == key(name)), None
+    )
+
+
+def _new_name(db: sqlite3.Connection, name: str, but: int | None = None) -> str:
+    """`name` as a new person's name: valid, and looking like nobody known (but person `but`)."""
+    name = validate_name(name)
+    for person_id, known in db.execute("SELECT id, name FROM people"):
+        if person_id != but and skeleton(known) == skeleton(name):
+            raise FaceDBError(
+                f"name {name!r} looks like {known!r}, who is already known; choose another name"
+            )
+    return name
 
 
 class _Transaction:

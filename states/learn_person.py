@@ -105,6 +105,8 @@ class LearnPerson:
 
     def run(self, cancelled: threading.Event) -> LearnResult:
         try:
+            if not self.merge:  # a name the database refuses: before anyone poses for it
+                self.db.new_name(self.name)
             count = 0
             while len(self.crops) < self.settings.images:
                 frame = self.frames.next(cancelled)

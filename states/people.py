@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from facedb import FaceDB
+from facedb import FaceDB, FaceDBError
 from perception.geometry import Box
 from perception.recognizer import NO_FACE, UNKNOWN, FaceRecognizer
 from states.learn_person import Identifier, LearnSettings, train
@@ -42,8 +42,11 @@ class People:
         return self.known_as(name) is not None
 
     def known_as(self, name: str) -> str | None:
-        """The stored spelling of `name` ("anna" -> "Anna"), None if nobody has it."""
-        return next((n for n in self.names() if n.casefold() == name.casefold()), None)
+        """The stored spelling of `name` ("anna" or "ＡＮＮＡ" -> "Anna"), None if nobody has it."""
+        try:
+            return self.db.find(name)
+        except FaceDBError:  # no name at all ("R2D2"): nobody has it
+            return None
 
     def learned(self, recognizer: FaceRecognizer | None) -> None:
         if recognizer is not None:
