@@ -23,6 +23,7 @@ import cv2
 import numpy as np
 
 from hardware.depth_protocol import DepthCamera, DepthFrame
+from hardware.image_files import ImageFileError, read_image
 from hardware.protocols import Frame, HeadPose
 
 FORMAT = "eva-recording"
@@ -162,10 +163,10 @@ class Recording:
 
     def image(self, index: int) -> np.ndarray:
         path = self.folder / "frames" / f"{index:06d}.jpg"
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if image is None:
-            raise RecordingError(f"recording {self.folder}: frame {path.name} is missing or bad")
-        return image
+        try:
+            return read_image(path, cv2.IMREAD_COLOR)
+        except ImageFileError as err:
+            raise RecordingError(f"recording {self.folder}: frame {err}") from None
 
     def depth(self, number: int) -> DepthFrame:
         """The `number`-th depth capture, as it was read."""

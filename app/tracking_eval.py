@@ -17,6 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from hardware.image_files import ImageFileError, read_image
 from perception.face_detector import FaceDetector
 from perception.geometry import Box
 from perception.multi_tracker import TRACKERS, make_tracker
@@ -100,10 +101,10 @@ def load_sequence(folder: str | Path) -> Sequence:
 
 
 def read_frame(path: Path) -> np.ndarray:
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if image is None:
-        raise SequenceError(f"frame {path}: not a readable image")
-    return image
+    try:
+        return read_image(path, cv2.IMREAD_COLOR)
+    except ImageFileError as err:
+        raise SequenceError(f"frame {err}") from None
 
 
 def detector_for(width: int, min_neighbors: int = 5) -> FaceDetector:

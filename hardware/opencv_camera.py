@@ -11,13 +11,13 @@ import logging
 import os
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from hardware.image_files import ImageFileError, quiet_opencv, read_image
 from hardware.protocols import DeviceError, Frame
 
 log = logging.getLogger(__name__)
@@ -26,17 +26,6 @@ log = logging.getLogger(__name__)
 IMAGE_EXTENSIONS = frozenset(
     {".bmp", ".jpeg", ".jpg", ".pbm", ".pgm", ".png", ".pnm", ".ppm", ".tif", ".tiff", ".webp"}
 )
-
-
-@contextmanager
-def _quiet_opencv() -> Iterator[None]:
-    """Silence OpenCV's own warnings while probing: our DeviceError says the same thing clearly."""
-    previous = cv2.utils.logging.getLogLevel()
-    cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
-    try:
-        yield
-    finally:
-        cv2.utils.logging.setLogLevel(previous)
 
 
 def _as_bgr(image: np.ndarray) -> np.ndarray:
@@ -115,7 +104,7 @@ class OpenCVCamera:
         self._open = False
 
     def _open_device(self, index: int) -> np.ndarray:
-        with _quiet_opencv():
+        with quiet_opencv():
             capture = cv2.VideoCapture(index)
         if not capture.isOpened():
             raise DeviceError(
@@ -138,7 +127,7 @@ class OpenCVCamera:
         return _as_bgr(image)
 
     def _open_video(self) -> np.ndarray:
-        with _quiet_opencv():
+        with quiet_opencv():
             capture = cv2.VideoCapture(str(self._path))
         ok, image = capture.read() if capture.isOpened() else (False, None)
         if not ok or image is None:
@@ -184,9 +173,10 @@ class OpenCVCamera:
         """Next readable folder image, skipping corrupt ones: one bad file must not end a run."""
         while self._images:
             path = self._images.popleft()
-            image = cv2.imread(str(path), cv2.IMREAD_COLOR)  # also turns grey into BGR
-            if image is None:
-                log.warning("%s: skipping unreadable image %s", self.name, path)
+            try:
+                image = read_image(path, cv2.IMREAD_COLOR)  # also turns grey into BGR
+            except ImageFileError as err:
+                log.warning("%s: skipping %s", self.name, err)
                 continue
             # Keep the size promised by width/height, which perception maps to angles.
             if self._open and image.shape[:2] != (self.height, self.width):

@@ -41,10 +41,12 @@ def test_eval_faces_names_each_file_it_left_out_and_scores_the_rest(tmp_path, ca
     assert code == 0, err
     assert out.startswith("  lbph: accuracy")
     assert left_out(err) == [
-        f"left out {tmp_path / 'anna' / 'cut.png'}: not a readable image",
+        f"left out {tmp_path / 'anna' / 'cut.png'}: not a readable image"
+        " (its PNG data is damaged or cut short)",
         f"left out {tmp_path / 'ben' / 'notes.txt'}: not an image file"
         " (.bmp, .jpeg, .jpg, .pgm, .png, .tif, .tiff)",
-        f"left out {tmp_path / 'dora' / 'photo.jpg'}: not a readable image",
+        f"left out {tmp_path / 'dora' / 'photo.jpg'}: not a readable image"
+        " (its content is not PNG, JPEG, BMP, TIFF, WebP or PBM/PGM/PPM)",
         f"left out {tmp_path / 'dora'}: fewer than 2 usable images (1); person left out",
     ]
     assert f"4 left out of {tmp_path}" in err

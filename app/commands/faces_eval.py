@@ -57,6 +57,7 @@ def load_dataset(
     """
     import cv2
 
+    from hardware.image_files import ImageFileError, read_image
     from perception.face_crops import FaceCropper
     from perception.face_detector import FaceDetector
 
@@ -74,11 +75,12 @@ def load_dataset(
                 if skipped is not None:
                     skipped.append(f"{path}: not an image file ({suffixes})")
                 continue
-            gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-            if gray is None:
+            try:
+                gray = read_image(path, cv2.IMREAD_GRAYSCALE)
+            except ImageFileError as err:
                 if skipped is None:
-                    raise ValueError(f"{path}: not a readable image")
-                skipped.append(f"{path}: not a readable image")
+                    raise
+                skipped.append(str(err))
                 continue
             if detector is None:
                 crops.append(cropper.normalise(gray))

@@ -76,13 +76,15 @@ def _list(args: argparse.Namespace) -> int:
 def faces_from_dir(
     folder: str | Path, cropped: bool, faceless: list[Path] | None = None
 ) -> list[StoredFace]:
-    """Face crops from the images of `folder`; one clear error for an unusable folder or file.
+    """Face crops from the images of `folder`; one clear error for an unusable folder or file
+    (one over the pixel limit of hardware/image_files.py too).
 
     Images in which no face is found are left out and, if given, listed in `faceless`.
     """
     import cv2
 
     from facedb.store import StoredFace
+    from hardware.image_files import ImageFileError, read_image
     from perception.face_crops import FaceCropper
     from perception.face_detector import FaceDetector
 
@@ -95,9 +97,10 @@ def faces_from_dir(
     cropper, detector = FaceCropper(), FaceDetector(min_size=24, full_frame_scale=1.0)
     faces = []
     for path in files:
-        gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        if gray is None:
-            raise FaceDBError(f"{path}: not a readable image")
+        try:
+            gray = read_image(path, cv2.IMREAD_GRAYSCALE)
+        except ImageFileError as err:  # one bad file refuses the folder: nobody half-enrolled
+            raise FaceDBError(str(err)) from None
         if cropped:
             faces.append(StoredFace(cropper.normalise(gray), source=str(path)))
             continue

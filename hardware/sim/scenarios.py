@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 from skimage import data
 
+from hardware.image_files import read_image
 from hardware.protocols import JointLimits
 from hardware.sim.world import FACE_BOX_IN_IMAGE, Person, Waypoint, World
 
@@ -34,9 +35,7 @@ def astronaut_face() -> np.ndarray:
     """The astronaut's head (BGR uint8), framed as world.FACE_BOX_IN_IMAGE requires."""
     # read as skimage.data.astronaut() would, without the half second of skimage.io imports
     path = Path(data.data_dir) / "astronaut.png"
-    portrait = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if portrait is None:
-        raise OSError(f"{path}: the astronaut portrait of scikit-image cannot be read")
+    portrait = read_image(path, cv2.IMREAD_COLOR)  # ImageFileError names a damaged file
     x1, y1, x2, y2 = _ASTRONAUT_FACE_BOX
     left, top, right, bottom = FACE_BOX_IN_IMAGE
     width, height = (x2 - x1) / (right - left), (y2 - y1) / (bottom - top)

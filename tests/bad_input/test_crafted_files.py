@@ -1,0 +1,237 @@
+"""Crafted input files (image bombs, lying WAV headers, manifests that are not UTF-8, PCDs
+with bad headers): each gets one message naming the file and what is wrong, a non-zero exit
+where a command refuses it, no traceback, no allocation of what the header claims, and
+nothing already stored is lost."""
+
+import hashlib
+import os
+import sqlite3
+import struct
+import subprocess
+import sys
+import tempfile
+import zlib
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from app.cli import main
+from facedb.store import FILE_NAME
+from hardware.image_files import MAX_IMAGE_PIXELS, ImageFileError, read_image
+
+REPO = Path(__file__).resolve().parents[2]
+LIMIT = f"is more than the limit of {MAX_IMAGE_PIXELS} pixels"
+
+
+def eva(capsys, *args):
+    code = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def eva_process(*args):
+    """`eva ARGS` in a child: (exit code, stdout, stderr, its peak resident memory in MB)."""
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        child = subprocess.Popen(
+            [sys.executable, "-m", "app.cli", *map(str, args)], stdout=out, stderr=err, cwd=REPO
+        )
+        _, status, usage = os.wait4(child.pid, 0)  # this child's own peak, in kB
+        out.seek(0), err.seek(0)
+        return os.waitstatus_to_exitcode(status), out.read(), err.read(), usage.ru_maxrss / 1024
+
+
+def sha(path):
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def database(data):
+    """Every person and stored crop, after an integrity check of the file."""
+    raw = sqlite3.connect(Path(data) / FILE_NAME)
+    try:
+        assert raw.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
+        return raw.execute(
+            "SELECT p.name, f.png FROM people p JOIN faces f ON f.person_id = p.id ORDER BY f.id"
+        ).fetchall()
+    finally:
+        raw.close()
+
+
+# -- images: the size is read from the header and checked before anything is decoded -----
+
+
+def png(width, height):
+    """A grey PNG of `width` x `height` black pixels: 16000 x 16000 compress to 250 kB."""
+
+    def chunk(kind, body):
+        return (
+            struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
+        )
+
+    packer, row = zlib.compressobj(9), b"\0" * (width + 1)
+    pixels = b"".join(packer.compress(row) for _ in range(height)) + packer.flush()
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", pixels) + chunk(b"IEND", b"")
+    )
+
+
+def jpeg_claiming(width, height, progressive=False):
+    """A real 64x64 JPEG whose frame header (SOF0, or SOF2) says `width` x `height`."""
+    flags = [cv2.IMWRITE_JPEG_PROGRESSIVE, int(progressive)]
+    ok, data = cv2.imencode(".jpg", np.full((64, 64), 128, np.uint8), flags)
+    data = bytearray(data.tobytes())
+    sof = data.index(b"\xff\xc2" if progressive else b"\xff\xc0")
+    data[sof + 5 : sof + 9] = struct.pack(">HH", height, width)
+    return bytes(data)
+
+
+def bmp_claiming(width, height):
+    return b"BM" + struct.pack("<IHHIIiiHHII", 54, 0, 0, 54, 40, width, -height, 1, 24, 0, 0)
+
+
+def tiff_claiming(width, height):
+    entries = [(256, 4, 1, width), (257, 4, 1, height), (258, 3, 1, 8), (262, 3, 1, 1)]
+    ifd = struct.pack("<H", len(entries)) + b"".join(struct.pack("<HHII", *e) for e in entries)
+    return b"II*\x00" + struct.pack("<I", 8) + ifd + b"\0\0\0\0"
+
+
+def webp_claiming(width, height):
+    vp8x = (
+        struct.pack("<I", 0)
+        + (width - 1).to_bytes(3, "little")
+        + (height - 1).to_bytes(3, "little")
+    )
+    body = b"WEBP" + b"VP8X" + struct.pack("<I", len(vp8x)) + vp8x
+    return b"RIFF" + struct.pack("<I", len(body)) + body
+
+
+BOMBS = {
+    "bomb.png": (lambda: png(16000, 16000), "16000x16000"),
+    "bomb.jpg": (lambda: jpeg_claiming(8000, 8000), "8000x8000"),
+    "progressive.jpg": (lambda: jpeg_claiming(9000, 9000, progressive=True), "9000x9000"),
+    "bomb.bmp": (lambda: bmp_claiming(30000, 30000), "30000x30000"),
+    "bomb.tif": (lambda: tiff_claiming(50000, 50000), "50000x50000"),
+    "bomb.webp": (lambda: webp_claiming(16000, 16000), "16000x16000"),
+    "bomb.pgm": (lambda: b"P5\n# big\n20000 20000\n255\n", "20000x20000"),
+}
+
+
+@pytest.mark.parametrize("name", BOMBS)
+def test_an_image_whose_header_claims_too_many_pixels_is_refused_naming_file_and_size(
+    tmp_path, name
+):
+    make, size = BOMBS[name]
+    path = tmp_path / name
+    path.write_bytes(make())
+    with pytest.raises(ImageFileError) as refused:
+        read_image(path, cv2.IMREAD_GRAYSCALE)
+    assert str(refused.value) == f"{path}: {size} pixels {LIMIT}"
+
+
+def test_the_header_size_is_the_size_the_decoder_reads_for_every_kind(tmp_path):
+    """The headers are read right: each kind written by OpenCV gives its true size, and a
+    limit one pixel below it refuses the image."""
+    image = np.random.default_rng(0).integers(0, 255, (37, 53, 3), dtype=np.uint8)
+    for suffix in (".png", ".jpg", ".bmp", ".tif", ".webp", ".pgm", ".ppm", ".pbm"):
+        path = tmp_path / f"small{suffix}"
+        assert cv2.imwrite(str(path), image[..., 0] if suffix in (".pgm", ".pbm") else image)
+        assert read_image(path).shape == (37, 53, 3)
+        with pytest.raises(ImageFileError, match="53x37 pixels is more than the limit of 1960"):
+            read_image(path, max_pixels=53 * 37 - 1)
+
+
+@pytest.mark.parametrize(
+    "data, why",
+    [
+        (b"", "the file is empty"),
+        (b"GIF89a", "its content is not PNG, JPEG, BMP, TIFF, WebP or PBM/PGM/PPM"),
+        (png(10, 10)[:20], "PNG header: cut short"),
+        (b"\xff\xd8\xff\xda\x00\x02", "JPEG header: no frame header before the image data"),
+        (b"\xff\xd8\xff\xe0\x00", "JPEG header: cut short"),
+        (b"MM\x00*\x00\x00\x00\x08\x00\x00", "TIFF header: the first directory gives no width"),
+        (png(100, 100)[:-40], "its PNG data is damaged or cut short"),
+    ],
+)
+def test_a_damaged_image_says_what_is_wrong_in_words(tmp_path, capfd, data, why):
+    path = tmp_path / "x.png"
+    path.write_bytes(data)
+    with pytest.raises(ImageFileError) as refused:
+        read_image(path)
+    assert str(refused.value).startswith(f"{path}: not a readable image (")
+    assert why in str(refused.value)
+    assert capfd.readouterr().err == ""  # no OpenCV warning beside it
+
+
+def test_people_add_refuses_a_folder_with_a_png_bomb_without_decoding_it(tmp_path, capsys):
+    """250 kB claiming 16000x16000: the old code decoded 256 MB and its face detector took
+    12 GB. Now the child stays within what adding the good crops alone takes; one bad
+    image refuses the folder (as an unreadable one always did) and the database is as it was.
+    """
+    data, photos = tmp_path / "data", tmp_path / "photos"
+    photos.mkdir()
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        cv2.imwrite(str(photos / f"{i}.png"), rng.integers(0, 255, (100, 100), dtype=np.uint8))
+    code, _, err, good_mb = eva_process(
+        "people", "add", "Anna", "--from-dir", photos, "--cropped", "--data-dir", data
+    )
+    assert code == 0, err
+    before = database(data)
+    (photos / "3.png").write_bytes(png(16000, 16000))
+    hashes = {p.name: sha(p) for p in photos.iterdir()}
+    code, out, err, bomb_mb = eva_process(
+        "people", "add", "Bob", "--from-dir", photos, "--cropped", "--data-dir", data
+    )
+    assert code == 2
+    assert err == f"eva: {photos / '3.png'}: 16000x16000 pixels {LIMIT}\n"
+    assert "Traceback" not in out + err
+    assert bomb_mb < good_mb + 64  # 16000 x 16000 grey pixels alone would be 256 MB
+    assert database(data) == before
+    assert {p.name: sha(p) for p in photos.iterdir()} == hashes
+
+
+def test_eval_faces_leaves_out_a_jpeg_bomb_and_scores_the_rest(tmp_path, capsys):
+    rng = np.random.default_rng(1)
+    for name in ("anna", "ben"):
+        (tmp_path / name).mkdir()
+        base = rng.integers(0, 256, (64, 64))
+        for k in range(4):
+            noisy = np.clip(base + rng.normal(0, 8, base.shape), 0, 255).astype(np.uint8)
+            cv2.imwrite(str(tmp_path / name / f"{k}.png"), noisy)
+    bomb = tmp_path / "ben" / "huge.jpg"
+    bomb.write_bytes(jpeg_claiming(8000, 8000))
+    code, out, err = eva(
+        capsys, "eval", "faces", "--dataset", tmp_path, "--method", "lbph", "--seeds", "1"
+    )
+    assert code == 0, err
+    assert f"left out {bomb}: 8000x8000 pixels {LIMIT}" in err.splitlines()
+    assert out.startswith("  lbph: accuracy")
+
+
+def test_an_image_folder_camera_skips_a_bomb_and_plays_the_other_frames(tmp_path, caplog):
+    from hardware.opencv_camera import OpenCVCamera
+
+    for i in range(2):
+        cv2.imwrite(str(tmp_path / f"{i}.png"), np.full((48, 64, 3), 50 * i, np.uint8))
+    (tmp_path / "0a.png").write_bytes(png(16000, 16000))  # between the two
+    camera = OpenCVCamera(str(tmp_path))
+    camera.open()
+    frames = [camera.read().image for _ in range(2)]
+    camera.close()
+    assert [f.shape for f in frames] == [(48, 64, 3)] * 2
+    assert [int(f[0, 0, 0]) for f in frames] == [0, 50]
+    assert f"skipping {tmp_path / '0a.png'}: 16000x16000 pixels {LIMIT}" in caplog.text
+
+
+def test_eval_tracking_names_a_bomb_frame_and_exits_2(tmp_path, capsys):
+    from tests.test_tracking_eval import write_sequence
+
+    write_sequence(tmp_path / "seq")
+    frame = tmp_path / "seq" / "img" / "0002.jpg"
+    frame.write_bytes(jpeg_claiming(8000, 8000))
+    code, _, err = eva(capsys, "eval", "tracking", "--sequence", tmp_path / "seq")
+    assert code == 2
+    assert f"frame {frame}: 8000x8000 pixels {LIMIT}" in err
+    assert "Traceback" not in err
