@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.paths import make_private, private_dir, write_private
 from perception.esf import EsfSettings
 from perception.object_classifier import ESF_COLUMNS, ModelError, ObjectClassifier, ObjectModel
 from perception.procedural_objects import builtin_model, builtin_training_hash
@@ -28,11 +29,11 @@ TRUSTED = ("sklearn.tree._tree.Tree",)
 
 
 def save_model(model: ObjectModel, path: str | os.PathLike[str]) -> None:
-    """Write the model (skops format) atomically: a failed save keeps the old file."""
+    """Write the model (skops format, 0600) atomically: a failed save keeps the old file."""
     import skops.io
 
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
     state = {
         "format": FORMAT,
         "forest": model.classifier.forest_,
@@ -46,9 +47,7 @@ def save_model(model: ObjectModel, path: str | os.PathLike[str]) -> None:
         },
         "training_hash": model.training_hash,
     }
-    partial = path.with_name(path.name + ".partial")
-    skops.io.dump(state, partial)
-    os.replace(partial, path)
+    write_private(path, skops.io.dumps(state))
 
 
 def load_model(path: str | os.PathLike[str]) -> ObjectModel:
@@ -265,7 +264,7 @@ def default_model(
     A cached model is used only when it was trained from the same built-in meshes and
     settings (its training hash says so); otherwise, or if it is damaged, it is trained again.
     """
-    path = Path(data) / "objects" / "default.skops"
+    path = models_dir(data) / "default.skops"
     if path.is_file():
         try:
             model = load_model(path)
@@ -278,6 +277,15 @@ def default_model(
     return model
 
 
+def models_dir(data: str | os.PathLike[str]) -> Path:
+    """The data directory's folder of object models, private (0700, its files 0600) also
+    when an older Eva made it 0755 and its models 0644."""
+    folder = private_dir(Path(data) / "objects")
+    for path in folder.iterdir():
+        make_private(path)
+    return folder
+
+
 def load_object_model(
     path: str, data: Path, progress: Callable[[int, int, str], None] | None = None
 ) -> ObjectModel:
@@ -285,7 +293,7 @@ def load_object_model(
     else the built-in objects' model (trained on first use and cached)."""
     if path:
         return load_model(path)
-    trained = data / "objects" / "model.skops"
+    trained = models_dir(data) / "model.skops"
     if trained.is_file():
         return load_model(trained)
     return default_model(data, progress=progress)

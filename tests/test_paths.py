@@ -25,3 +25,9 @@ def test_a_file_in_the_way_is_an_error(tmp_path):
     (tmp_path / "f").write_text("x")
     with pytest.raises(NotADirectoryError, match="is a file"):
         data_dir(tmp_path / "f")
+
+
+def test_an_existing_data_directory_open_to_others_is_made_private(tmp_path):
+    (tmp_path / "eva").mkdir(mode=0o755)
+    (tmp_path / "eva").chmod(0o755)  # as an older Eva (or the umask) left it
+    assert stat.S_IMODE(data_dir(tmp_path / "eva").stat().st_mode) == 0o700
