@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import tempfile
 import time
@@ -113,7 +114,9 @@ def _add_stretch(parser: argparse.ArgumentParser) -> None:
 
 
 def model_path(args: argparse.Namespace) -> Path:
-    return data_dir(args.data_dir) / "objects" / "model.skops"
+    from app.object_models import models_dir
+
+    return models_dir(data_dir(args.data_dir)) / "model.skops"
 
 
 def object_model(args: argparse.Namespace) -> ObjectModel:
@@ -161,7 +164,7 @@ def _classify(args: argparse.Namespace) -> int:
     answer = classify_cloud(cloud, object_model(args))
     if args.json:
         print(
-            json.dumps(
+            _strict_json(
                 {
                     "label": answer.label,
                     "probability": answer.probability,
@@ -193,7 +196,7 @@ def _segment(args: argparse.Namespace) -> int:
         plane = {"normal": list(result.plane.normal), "d": result.plane.d}
         points = int(np.count_nonzero(result.labels == 0))
         print(
-            json.dumps(
+            _strict_json(
                 {"plane": {**plane, "points": points}, "segments": segments, "front": front_index}
             )
         )
@@ -215,7 +218,7 @@ def _esf(args: argparse.Namespace) -> int:
     values = esf(cloud.points, EsfSettings(seed=args.seed))
     ms = (time.perf_counter() - start) * 1000
     if args.json:
-        print(json.dumps({"esf": values.tolist(), "points": len(cloud), "ms": ms}))
+        print(_strict_json({"esf": values.tolist(), "points": len(cloud), "ms": ms}))
     else:
         print(" ".join(f"{v:.6g}" for v in values))
         print(f"{len(cloud)} points, {ms:.1f} ms", file=sys.stderr)
@@ -244,7 +247,8 @@ def _eval_segmentation(args: argparse.Namespace) -> int:
     tell_left_out(skipped, args.clouds)
     if clouds == 0:
         raise ValueError(f"{args.clouds}: no PCD clouds with a 'label' field")
-    result = {"clouds": clouds, "objects": len(scores), "mean_object_iou": float(np.mean(scores))}
+    mean_iou = float(np.mean(scores)) if scores else None  # clouds of a table alone
+    result = {"clouds": clouds, "objects": len(scores), "mean_object_iou": mean_iou}
     _emit(result, args.json)
     return 0
 
@@ -416,8 +420,24 @@ def confusion_plot(pairs, classes: list[str], path: str) -> None:
     plt.close(fig)
 
 
+def _strict_json(value: object, **kwargs) -> str:
+    """`value` as JSON that every parser reads: a figure that is not a finite number (the
+    mean of nothing) is null, never NaN or Infinity."""
+    return json.dumps(_finite(value), allow_nan=False, **kwargs)
+
+
+def _finite(value: object) -> object:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
+
+
 def _emit(result: dict, path: str | None) -> None:
-    text = json.dumps(result, indent=2)
+    text = _strict_json(result, indent=2)
     if path:
         Path(path).write_text(text + "\n")
     print(text)
