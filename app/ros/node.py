@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import math
 import queue
+import sys
 import threading
 import time
 
@@ -312,7 +313,7 @@ class RosInterface:
         if key not in self._warned:
             self._warned.add(key)
             log.warning("%s", message)
-            print(f"eva: {message[len('ros: ') :]}", flush=True)
+            print(f"eva: {message[len('ros: ') :]}", file=sys.stderr, flush=True)
 
     # -- receiving (in Cyclone's listener thread) -------------------------------------
 
