@@ -142,3 +142,26 @@ def test_a_head_goal_in_main_moves_the_head(peer):
     while robot.head.goal() == HeadPose(0.0, 0.0) and time.monotonic() < deadline:
         time.sleep(0.02)
     assert robot.head.goal() == HeadPose(0.0, pytest.approx(-12.0))
+
+
+def test_a_second_eva_in_the_same_namespace_is_told_to_take_another(peer, capsys):
+    board, robot, ros, participant = peer
+    second = RosInterface(RosConfig(domain_id=ros.domain, namespace="/test_eva"), RosBoard())
+    second.start()
+    try:
+        deadline, said = time.monotonic() + 10, ""
+        while "give each Eva its own ros.namespace" not in said and time.monotonic() < deadline:
+            time.sleep(0.1)
+            said += capsys.readouterr().err
+    finally:
+        second.stop()
+    assert f"another participant publishes /test_eva/state on domain {ros.domain}" in said
+
+
+def test_evas_in_two_namespaces_do_not_warn(peer, capsys):
+    board, robot, ros, participant = peer
+    second = RosInterface(RosConfig(domain_id=ros.domain, namespace="/test_eva2"), RosBoard())
+    second.start()
+    time.sleep(3.0)  # three rounds of the check
+    second.stop()
+    assert "another participant" not in capsys.readouterr().err
