@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
-import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -22,8 +22,9 @@ if TYPE_CHECKING:
     from perception.object_classifier import Descriptors, ObjectModel
     from perception.pointcloud import Cloud
 
-# rendering and ESF are the slow part of an evaluation: they are kept here between runs
-CACHE = Path(tempfile.gettempdir()) / "eva_object_views"
+# rendering and ESF are the slow part of an evaluation: they are kept here between runs,
+# in the user's own cache (a fixed folder in the shared /tmp is one any account can fill)
+CACHE = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "eva" / "object_views"
 # perception.object_classifier's STRETCHES and ViewSettings.poses' default, written out so
 # that building the parser imports no numpy or SciPy; tests/test_cli.py checks they agree.
 STRETCHES = (0.7, 1.4)

@@ -5,6 +5,8 @@ folder under it is 0700 and every file 0600, with a umask that would let others 
 import os
 import shutil
 import stat
+import subprocess
+import sys
 from pathlib import Path
 
 import cv2
@@ -125,3 +127,19 @@ def test_a_model_save_never_writes_through_a_planted_link(meshes, tmp_path):
     assert victim.read_text() == "not Eva's"
     assert model.read_bytes() == b"new model" and stat.S_IMODE(model.stat().st_mode) == 0o600
     assert not (data / "objects" / "model.skops.partial").exists()
+
+
+def test_eval_objects_keeps_its_views_in_the_users_cache_not_in_shared_tmp(meshes, tmp_path):
+    # a fixed folder in /tmp could be made beforehand by another account, which would then
+    # read the descriptors or plant its own under the keys Eva looks up
+    env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    argv = ["eval", "objects", "--meshes", meshes, "--views", "2", "--stretch", "1"]
+    result = subprocess.run(
+        [sys.executable, "-m", "app.cli", *map(str, argv), "--split", "instances"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+    assert result.returncode == 0, result.stderr
+    assert len(list((tmp_path / "cache" / "eva" / "object_views").glob("*.npz"))) == 4
