@@ -10,7 +10,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Mapping
 
-from facedb import FaceDBError, validate_name
+from facedb import FaceDBError
 from hardware.frame_feed import Subscription
 from hardware.protocols import DeviceError
 from states.background_model import ModelNotReady
@@ -92,11 +92,12 @@ def learn(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
             raise DeviceError("face database", "none is open")
         if not name:
             return say(language, "ask_name")
-        try:
-            validate_name(name)
-        except FaceDBError as err:
-            return say(language, "bad_name", error=err)
         merge = people.knows(name)
+        if not merge:
+            try:
+                people.db.new_name(name)  # a new name: one script, no look-alike of a known one
+            except FaceDBError as err:
+                return say(language, "bad_name", error=err)
         job = f"learning {name}'s face"
         progress = None
         if robot.on_job is not None:

@@ -198,7 +198,8 @@ def test_learn_person_with_a_lookalike_name_is_refused_before_collecting(
     chart = EvaChart(robot)
     say(chart, f"learn person {LOOKALIKE}")
     assert feed_frames(robot, lambda: chart.state_id == "main")
-    said = robot.speaker.transcript[-1] + " ".join(chart.problems)
+    said = robot.speaker.transcript[-1]
+    assert said.startswith("I cannot take that name:")
     assert "looks like 'Anna', who is already known" in said
     assert state(tmp_path / "data") == [("Anna", 3)]
     say(chart, "hello")  # the session goes on
