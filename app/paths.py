@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import stat
 from pathlib import Path
+from typing import IO
 
 
 def data_dir(override: str | os.PathLike[str] | None = None) -> Path:
@@ -41,6 +42,13 @@ def make_private(path: Path) -> None:
         path.chmod(mode)
 
 
+def create_private(path: Path, text: bool = False) -> IO:
+    """A new 0600 file open for writing: never an existing file, never through a link."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+    descriptor = os.open(path, flags, 0o600)
+    return os.fdopen(descriptor, "w", encoding="utf-8") if text else os.fdopen(descriptor, "wb")
+
+
 def write_private(path: Path, data: bytes) -> None:
     """Replace `path` by a 0600 file of `data`, atomically: a failed write keeps the old file.
 
@@ -49,9 +57,8 @@ def write_private(path: Path, data: bytes) -> None:
     """
     partial = path.with_name(path.name + ".partial")
     partial.unlink(missing_ok=True)  # left by a save that was killed
-    flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
     try:
-        with os.fdopen(os.open(partial, flags, 0o600), "wb") as file:  # write() writes all
+        with create_private(partial) as file:  # write() writes all
             file.write(data)
             file.flush()
             os.fsync(file.fileno())

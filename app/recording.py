@@ -8,7 +8,8 @@ A recording is a folder:
                     commands
 
 Perception runs on the frame as stored (JPEG-decoded), not on the camera's raw
-frame, so a replay sees exactly the pixels the live run saw.
+frame, so a replay sees exactly the pixels the live run saw. A recording holds video of
+people, so its folders are 0700 and its files 0600, like the data directory.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from app.paths import create_private, private_dir
 from hardware.depth_protocol import DepthCamera, DepthFrame
 from hardware.image_files import ImageFileError, read_image
 from hardware.protocols import Frame, HeadPose
@@ -58,7 +60,8 @@ class Recorder:
         self.folder = Path(folder)
         if self.folder.exists() and any(self.folder.iterdir()):
             raise RecordingError(f"recording folder {self.folder} is not empty")
-        (self.folder / "frames").mkdir(parents=True, exist_ok=True)
+        private_dir(self.folder)
+        private_dir(self.folder / "frames")
         header = {
             "format": FORMAT,
             "version": VERSION,
@@ -66,8 +69,9 @@ class Recorder:
             "camera": geometry,
             "fps": fps,
         }
-        (self.folder / "session.json").write_text(json.dumps(header, indent=2) + "\n")
-        self._events = (self.folder / "events.jsonl").open("w", encoding="utf-8")
+        with create_private(self.folder / "session.json", text=True) as file:
+            file.write(json.dumps(header, indent=2) + "\n")
+        self._events = create_private(self.folder / "events.jsonl", text=True)
         self.next_index = 0
         self.depth_count = 0
 
@@ -76,8 +80,8 @@ class Recorder:
         ok, jpeg = cv2.imencode(".jpg", frame.image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
         if not ok:
             raise OSError(f"cannot encode frame {frame.index} for the recording")
-        path = self.folder / "frames" / f"{frame.index:06d}.jpg"
-        path.write_bytes(jpeg.tobytes())
+        with create_private(self.folder / "frames" / f"{frame.index:06d}.jpg") as file:
+            file.write(jpeg.tobytes())
         self.next_index = frame.index + 1
         stored = cv2.imdecode(jpeg, cv2.IMREAD_COLOR)
         return Frame(t=frame.t, image=stored, index=frame.index)
@@ -97,12 +101,12 @@ class Recorder:
     def depth(self, frame: DepthFrame) -> None:
         """Store a depth capture (uncompressed: saving must not slow a live "what is this")."""
         number = self.depth_count
-        folder = self.folder / "depth"
-        folder.mkdir(exist_ok=True)
+        folder = private_dir(self.folder / "depth")
         arrays = {"points": frame.points}
         if frame.colors is not None:
             arrays["colors"] = frame.colors
-        np.savez(folder / f"{number:06d}.npz", **arrays)
+        with create_private(folder / f"{number:06d}.npz") as file:
+            np.savez(file, **arrays)
         self.depth_count += 1
         self._write({"kind": "depth", "number": number, "t": frame.t, "index": frame.index})
 

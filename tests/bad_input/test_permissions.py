@@ -1,5 +1,5 @@
-"""The data directory is the user's alone: after real commands and a real session, every
-folder under it is 0700 and every file 0600, with a umask that would let others read
+"""The data directory and session recordings are the user's alone: after real commands and
+a real session, every folder under them is 0700 and every file 0600, with a umask that would let others read
 (022), and folders an older Eva left open are tightened."""
 
 import os
@@ -95,11 +95,19 @@ def test_a_short_session_leaves_only_private_files(meshes, tmp_path, open_umask)
     config.write_text('[speaker]\nkind = "transcript"\n[faces]\nimages_per_person = 3\n')
     commands = tmp_path / "commands.txt"
     commands.write_text("0.5 learn person Anna\n6 what is this\n9 goodbye\n")
-    result = run_eva("run", "--sim", "--commands", commands, "--config", config, "--data-dir", data)
+    recording = tmp_path / "recording"  # outside the data directory, and still video of people
+    result = run_eva(
+        "run", "--sim", "--commands", commands, "--config", config, "--data-dir", data,
+        "--record", recording,
+    )  # fmt: skip
     assert result.returncode == 0, result.stderr
     assert "Eva: Goodbye!" in result.stdout
     found = assert_private(data)
     assert {"objects/model.skops", "faces.sqlite3"} <= set(found)
+    kept = assert_private(recording)
+    assert {"session.json", "events.jsonl", "frames", "depth"} <= set(kept)
+    assert any(name.startswith("frames/") for name in kept)
+    assert any(name.startswith("depth/") for name in kept)
 
 
 def test_folders_and_models_an_older_eva_left_open_are_tightened(meshes, tmp_path):
