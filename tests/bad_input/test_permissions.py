@@ -1,6 +1,6 @@
 """The data directory and session recordings are the user's alone: after real commands and
-a real session, every folder under them is 0700 and every file 0600, with a umask that would let others read
-(022), and folders an older Eva left open are tightened."""
+a real session, every folder under them is 0700 and every file 0600, with a umask that
+would let others read (022), and folders an older Eva left open are tightened."""
 
 import os
 import shutil
