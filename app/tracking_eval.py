@@ -83,7 +83,9 @@ def load_sequence(folder: str | Path) -> Sequence:
     if not gt_file.is_file():
         raise SequenceError(f"sequence {folder}: ground truth {gt_file} is missing")
     truth: list[Box | None] = []
-    for number, line in enumerate(gt_file.read_text().splitlines(), start=1):
+    # a byte that is no UTF-8 shows in the line quoted below, not as a codec error
+    text = gt_file.read_text(encoding="utf-8", errors="replace")
+    for number, line in enumerate(text.splitlines(), start=1):
         fields = [f for f in re.split(r"[,\s]+", line.strip()) if f]
         try:
             x, y, w, h = (float(f) for f in fields)

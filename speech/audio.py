@@ -8,6 +8,7 @@ by energy against a tracked noise floor, so nobody has to push a button or teach
 
 from __future__ import annotations
 
+import os
 import wave
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
@@ -25,30 +26,74 @@ class AudioError(ValueError):
     """Audio that cannot be used; the message names the input and what is wrong with it."""
 
 
+# What a WAV header may claim before anything is read: a header is a few bytes anyone can
+# write, and 1 Hz resampled to 16 kHz, or a billion frames, would be gigabytes.
+MIN_RATE, MAX_RATE = 1000, 384000
+MAX_CHANNELS = 8
+MAX_SECONDS = 3600
+_UNKNOWN_LENGTH = 0xFFFFFFFF  # the data size a streaming writer leaves in the header
+_CONVERT = "convert it with: sox IN -r 16000 -c 1 -b 16 -e signed-integer OUT.wav"
+
+
 def read_wav(path: str | Path) -> np.ndarray:
-    """The samples of a PCM WAV file as 16 kHz mono int16, converted if needed."""
+    """The samples of a PCM WAV file as 16 kHz mono int16, converted if needed; the header
+    is checked (rate, channels, sample width, length against the file's size) first."""
     path = Path(path)
+    name = str(path)
     if not path.is_file():
-        raise AudioError(f"audio file {str(path)!r} does not exist or is not a file")
+        raise AudioError(f"audio file {name!r} does not exist or is not a file")
     if path.stat().st_size == 0:
-        raise AudioError(f"audio file {str(path)!r} is empty")
+        raise AudioError(f"audio file {name!r} is empty")
     try:
-        with wave.open(str(path), "rb") as wav:
+        with path.open("rb") as file, wave.open(file, "rb") as wav:
             channels, width, rate = wav.getnchannels(), wav.getsampwidth(), wav.getframerate()
-            raw = wav.readframes(wav.getnframes())
+            _check_format(name, channels, width, rate)
+            frames = wav.getnframes()
+            # wave.open stops at the start of the samples: what follows is all there is
+            held = (os.fstat(file.fileno()).st_size - file.tell()) // (channels * width)
+            if frames == _UNKNOWN_LENGTH // (channels * width):
+                frames = held  # written to a pipe, the length could not be filled in
+            if frames > held:
+                raise AudioError(
+                    f"audio file {name!r} is truncated: the header promises {frames} frames, "
+                    f"the file holds {held}"
+                )
+            if frames > MAX_SECONDS * rate:
+                raise AudioError(
+                    f"audio file {name!r} lasts {frames / rate:.0f} s; "
+                    f"at most {MAX_SECONDS} s are read"
+                )
+            raw = wav.readframes(frames)
     except (wave.Error, EOFError) as error:
         raise AudioError(
-            f"audio file {str(path)!r} is not a PCM WAV file ({error}); "
-            "convert it with: sox IN -r 16000 -c 1 -b 16 -e signed-integer OUT.wav"
+            f"audio file {name!r} is not a PCM WAV file ({error}); {_CONVERT}"
         ) from None
     if not raw:
-        raise AudioError(f"audio file {str(path)!r} holds no samples")
-    samples = _pcm_to_float(raw, width, str(path)).reshape(-1, channels).mean(axis=1)
+        raise AudioError(f"audio file {name!r} holds no samples")
+    samples = _pcm_to_float(raw, width).reshape(-1, channels).mean(axis=1)
     return to_int16(resample(samples, rate, SAMPLE_RATE))
 
 
-def _pcm_to_float(raw: bytes, width: int, name: str) -> np.ndarray:
-    """PCM bytes as floats in [-1, 1]."""
+def _check_format(name: str, channels: int, width: int, rate: int) -> None:
+    """AudioError for a format read_wav does not convert (wave.open itself refuses 0
+    channels and 0-byte samples)."""
+    if not MIN_RATE <= rate <= MAX_RATE:
+        raise AudioError(
+            f"audio file {name!r} claims {rate} Hz; only {MIN_RATE} to {MAX_RATE} Hz is read; "
+            f"{_CONVERT}"
+        )
+    if channels > MAX_CHANNELS:
+        raise AudioError(
+            f"audio file {name!r} claims {channels} channels; at most {MAX_CHANNELS} are read"
+        )
+    if width > 4:
+        raise AudioError(
+            f"audio file {name!r} has {8 * width}-bit samples; only 8-32 bit PCM is read"
+        )
+
+
+def _pcm_to_float(raw: bytes, width: int) -> np.ndarray:
+    """PCM bytes (whole frames of `width`-byte samples, 1 to 4) as floats in [-1, 1]."""
     if width == 1:  # 8-bit WAV is unsigned
         return (np.frombuffer(raw, np.uint8).astype(np.float64) - 128.0) / 128.0
     if width == 2:
@@ -57,9 +102,7 @@ def _pcm_to_float(raw: bytes, width: int, name: str) -> np.ndarray:
         bytes3 = np.frombuffer(raw, np.uint8).reshape(-1, 3).astype(np.int32)
         value = bytes3[:, 0] | (bytes3[:, 1] << 8) | (bytes3[:, 2] << 16)
         return np.where(value >= 1 << 23, value - (1 << 24), value) / float(1 << 23)
-    if width == 4:
-        return np.frombuffer(raw, "<i4").astype(np.float64) / float(1 << 31)
-    raise AudioError(f"audio file {name!r} has {8 * width}-bit samples; only 8-32 bit PCM is read")
+    return np.frombuffer(raw, "<i4").astype(np.float64) / float(1 << 31)
 
 
 def resample(samples: np.ndarray, rate: int, target: int = SAMPLE_RATE) -> np.ndarray:

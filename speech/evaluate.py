@@ -8,6 +8,7 @@ to the transcript; a transcript that is no command must yield no intent.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import time
 from collections.abc import Callable
@@ -58,14 +59,25 @@ def read_manifest(path: str | Path) -> list[tuple[Path, str]]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"manifest {str(path)!r} does not exist")
-    with path.open(encoding="utf-8", newline="") as file:
-        reader = csv.DictReader(file)
+    data = path.read_bytes()
+    try:
+        text = data.decode("utf-8-sig")  # -sig: the byte-order mark spreadsheets write
+    except UnicodeDecodeError as err:
+        line = data.count(b"\n", 0, err.start) + 1
+        raise ValueError(
+            f"manifest {str(path)!r} line {line}: is not UTF-8 text "
+            f"(byte 0x{data[err.start]:02x}); save it as UTF-8"
+        ) from None
+    reader = csv.DictReader(io.StringIO(text, newline=""))
+    try:
         missing = {"file", "transcript"} - set(reader.fieldnames or ())
         if missing:
             raise ValueError(
                 f"manifest {str(path)!r} lacks the column(s) {', '.join(sorted(missing))}"
             )
         return [(path.parent / row["file"], row["transcript"] or "") for row in reader]
+    except csv.Error as err:  # a NUL byte, a quote left open: not a ValueError
+        raise ValueError(f"manifest {str(path)!r} line {reader.line_num}: {err}") from None
 
 
 def same_intent(a: Intent | None, b: Intent | None) -> bool:

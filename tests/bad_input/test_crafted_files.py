@@ -4,7 +4,10 @@ where a command refuses it, no traceback, no allocation of what the header claim
 nothing already stored is lost."""
 
 import hashlib
+import importlib.util
+import json
 import os
+import shutil
 import sqlite3
 import struct
 import subprocess
@@ -235,3 +238,147 @@ def test_eval_tracking_names_a_bomb_frame_and_exits_2(tmp_path, capsys):
     assert code == 2
     assert f"frame {frame}: 8000x8000 pixels {LIMIT}" in err
     assert "Traceback" not in err
+
+
+# -- WAV: the header is checked before the samples are read or resampled ------------------
+
+
+def wav_bytes(rate=16000, channels=1, width=2, frames=1600, data=None, claims=None):
+    """A PCM WAV whose header says `rate`, `channels`, `width` and a data size of `claims`
+    bytes (default: what it holds) over `data` (default: `frames` frames of a small ramp)."""
+    if data is None:
+        data = (np.arange(frames * channels) % 200).astype(f"<i{width}").tobytes()
+    fmt = struct.pack("<HHIIHH", 1, channels, rate, 0, channels * width, 8 * width)
+    size = len(data) if claims is None else claims
+    body = b"WAVE" + b"fmt " + struct.pack("<I", 16) + fmt + b"data" + struct.pack("<I", size)
+    body += data
+    return b"RIFF" + struct.pack("<I", len(body)) + body
+
+
+BAD_WAVS = {
+    "one_hz.wav": (wav_bytes(rate=1), "claims 1 Hz; only 1000 to 384000 Hz is read"),
+    "giga_hz.wav": (wav_bytes(rate=4_000_000_000), "claims 4000000000 Hz"),
+    "no_channels.wav": (wav_bytes(channels=0), "is not a PCM WAV file (bad # of channels)"),
+    "nine_channels.wav": (wav_bytes(channels=9), "claims 9 channels; at most 8 are read"),
+    "five_bytes.wav": (wav_bytes(width=5, data=b"\0" * 50), "has 40-bit samples"),
+    # the header promises 50000 frames; an odd byte count was numpy's "buffer size must be
+    # a multiple of element size"
+    "truncated.wav": (
+        wav_bytes(data=b"\1" * 1601, claims=100_000),
+        "is truncated: the header promises 50000 frames, the file holds 800",
+    ),
+    "two_hours.wav": (
+        wav_bytes(rate=1000, width=1, data=b"\x80" * 3_601_000),
+        "lasts 3601 s; at most 3600 s are read",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", BAD_WAVS)
+def test_a_wav_header_out_of_bounds_is_refused_naming_the_file(tmp_path, name):
+    from speech.audio import AudioError, read_wav
+
+    data, why = BAD_WAVS[name]
+    path = tmp_path / name
+    path.write_bytes(data)
+    with pytest.raises(AudioError) as refused:
+        read_wav(path)
+    assert str(refused.value).startswith(f"audio file {str(path)!r} ")
+    assert why in str(refused.value)
+
+
+def test_a_streamed_wav_whose_length_was_never_filled_in_is_read_to_its_end(tmp_path):
+    from speech.audio import read_wav
+
+    path = tmp_path / "piped.wav"
+    path.write_bytes(wav_bytes(frames=1600, claims=0xFFFFFFFF))
+    assert len(read_wav(path)) == 1600
+
+
+needs_speech = pytest.mark.skipif(
+    shutil.which("espeak-ng") is None or importlib.util.find_spec("pocketsphinx") is None,
+    reason="needs espeak-ng and pocketsphinx",
+)
+
+
+def spoken(path, text):
+    subprocess.run(["espeak-ng", "-w", str(path), text], check=True)
+    return path
+
+
+@needs_speech
+def test_eval_speech_leaves_out_each_lying_wav_and_scores_the_rest(tmp_path, capsys):
+    spoken(tmp_path / "stop.wav", "stop")
+    rows = ["file,transcript", "stop.wav,STOP"]
+    for name, (data, _) in BAD_WAVS.items():
+        (tmp_path / name).write_bytes(data)
+        rows.append(f"{name},STOP")
+    manifest = tmp_path / "m.csv"
+    manifest.write_text("\n".join(rows) + "\n", encoding="utf-8")
+    code, out, err = eva(
+        capsys, "eval", "speech", "--manifest", manifest, "--engine", "pocketsphinx"
+    )
+    assert code == 0, err
+    assert json.loads(out)["utterances"] == 1
+    left_out = [line for line in err.splitlines() if line.startswith("left out ")]
+    assert len(left_out) == len(BAD_WAVS)
+    for (name, (_, why)), line in zip(BAD_WAVS.items(), left_out, strict=True):
+        assert line.startswith(f"left out audio file {str(tmp_path / name)!r} ") and why in line
+    assert f"{len(BAD_WAVS)} left out of {manifest}" in err
+    assert "Traceback" not in err
+
+
+@needs_speech
+def test_listen_refuses_a_1_hz_wav_before_resampling_it(tmp_path):
+    """20000 frames at 1 Hz were resampled to 320 million samples at 16 kHz (2.5 GB of
+    floats); now the child takes no more memory than listening to a real WAV."""
+    good = spoken(tmp_path / "stop.wav", "stop")
+    code, out, err, good_mb = eva_process("listen", "--engine", "pocketsphinx", "--wav", good)
+    assert code == 0, err
+    bomb = tmp_path / "one_hz.wav"
+    bomb.write_bytes(wav_bytes(rate=1, frames=20000))
+    code, out, err, bomb_mb = eva_process("listen", "--engine", "pocketsphinx", "--wav", bomb)
+    assert code == 2
+    assert f"eva: audio file {str(bomb)!r} claims 1 Hz" in err
+    assert "Traceback" not in err
+    assert bomb_mb < good_mb + 64
+
+
+# -- text files that are not UTF-8: the file, the line, and that -------------------------
+
+
+@needs_speech
+def test_eval_speech_names_the_line_of_a_latin_1_manifest(tmp_path, capsys):
+    spoken(tmp_path / "stop.wav", "stop")
+    manifest = tmp_path / "m.csv"
+    manifest.write_bytes("file,transcript\nstop.wav,STOP\nstop.wav,café\n".encode("latin-1"))
+    code, out, err = eva(
+        capsys, "eval", "speech", "--manifest", manifest, "--engine", "pocketsphinx"
+    )
+    assert code == 2
+    assert err.splitlines()[-1] == (
+        f"eva: manifest {str(manifest)!r} line 3: is not UTF-8 text (byte 0xe9); save it as UTF-8"
+    )
+    assert "Traceback" not in err and out == ""
+
+
+def test_a_manifest_saved_with_a_byte_order_mark_has_its_columns(tmp_path):
+    from speech.evaluate import read_manifest
+
+    manifest = tmp_path / "m.csv"
+    manifest.write_text("file,transcript\nstop.wav,STOP\n", encoding="utf-8-sig")
+    assert read_manifest(manifest) == [(tmp_path / "stop.wav", "STOP")]
+
+
+def test_eval_tracking_quotes_a_ground_truth_line_that_is_not_utf_8(tmp_path, capsys):
+    from tests.test_tracking_eval import write_sequence
+
+    write_sequence(tmp_path / "seq")
+    truth = tmp_path / "seq" / "groundtruth_rect.txt"
+    lines = truth.read_bytes().splitlines()
+    lines[1] = b"10,20,30,4\xb5"  # a Latin-1 micro sign
+    truth.write_bytes(b"\n".join(lines) + b"\n")
+    code, _, err = eva(capsys, "eval", "tracking", "--sequence", tmp_path / "seq")
+    assert code == 2
+    assert f"{truth} line 2: expected 'x,y,w,h' (4 numbers), got '10,20,30,4\ufffd'" in err
+    assert "codec" not in err and "Traceback" not in err
