@@ -2,10 +2,10 @@
 
 DIR holds one folder per person. Each seed splits every person's images in half
 (enroll / test); `--strangers K` holds K people out of enrollment to measure how
-often a stranger is accepted as someone (far) and a known face is accepted with
-the right name (tar). The crops are what the app stores; each method preprocesses
-them its own way (`--illumination` overrides its lighting step). predict_ms is one
-face at a time, as "who am I" asks.
+often a stranger is accepted as someone (far; null without a stranger's face) and a
+known face is accepted with the right name (tar). The crops are what the app stores;
+each method preprocesses them its own way (`--illumination` overrides its lighting
+step). predict_ms is one face at a time, as "who am I" asks.
 """
 
 from __future__ import annotations
@@ -118,6 +118,8 @@ def evaluate(
         None if illumination is None else replace(PREPROCESSING[method], illumination=illumination)
     )
     names = sorted(people)
+    if strangers < 0:
+        raise ValueError(f"--strangers {strangers}: the people held out are 0 or more")
     if strangers >= len(names) - 1:
         raise ValueError(f"--strangers {strangers}: leaves fewer than two people to enroll")
     acc, tar, far, train_s, predict_ms = [], [], [], [], []
@@ -149,8 +151,8 @@ def evaluate(
         truth = np.array([n for _, n in found], dtype=object)
         acc.append(np.sum(closed == truth) / len(Xt))
         tar.append(np.sum(open_set == truth) / len(Xt))
-        if held_out:
-            faces = [im for n in held_out for im in people[n] if im is not None]
+        faces = [im for n in held_out for im in people[n] if im is not None]
+        if faces:
             far.append(float(np.mean([p in model.classes_ for p in model.predict(faces)])))
         if seed == first_seed + seeds - 1:
             confusion[:] = 0
@@ -161,7 +163,8 @@ def evaluate(
         "accuracy": float(np.mean(acc)),
         "train_s": float(np.mean(train_s)),
         "predict_ms": float(np.mean(predict_ms)),
-        "open_set": {"tar": float(np.mean(tar)), "far": float(np.mean(far)) if far else 0.0},
+        # far is undefined (None, JSON's null) with no stranger's face to accept
+        "open_set": {"tar": float(np.mean(tar)), "far": float(np.mean(far)) if far else None},
     }
     return {"figures": figures, "confusion": confusion, "names": names}
 
@@ -216,12 +219,14 @@ def _eval_faces(args: argparse.Namespace) -> int:
     report = {"methods": {m: r["figures"] for m, r in results.items()}}
     for m, f in report["methods"].items():
         o = f["open_set"]
+        far = "-" if o["far"] is None else f"{o['far']:.3f}"
         print(
-            f"{m:>6}: accuracy {f['accuracy']:.3f}  tar {o['tar']:.3f}  far {o['far']:.3f}  "
+            f"{m:>6}: accuracy {f['accuracy']:.3f}  tar {o['tar']:.3f}  far {far}  "
             f"train {f['train_s']:.2f} s  predict {f['predict_ms']:.2f} ms/face"
         )
     if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        text = json.dumps(report, indent=2, allow_nan=False)  # a NaN would be no JSON
+        Path(args.json).write_text(text + "\n", encoding="utf-8")
     if args.plot:
         last = results[methods[0]]
         plot_confusion(last["confusion"], last["names"], args.plot)

@@ -382,3 +382,74 @@ def test_eval_tracking_quotes_a_ground_truth_line_that_is_not_utf_8(tmp_path, ca
     assert code == 2
     assert f"{truth} line 2: expected 'x,y,w,h' (4 numbers), got '10,20,30,4\ufffd'" in err
     assert "codec" not in err and "Traceback" not in err
+
+
+# -- eval faces: figures no face defined are JSON's null, input out of range is named ------
+
+
+def noise_people(root, names, images=4):
+    rng = np.random.default_rng(2)
+    for name in names:
+        (root / name).mkdir(parents=True)
+        base = rng.integers(0, 256, (64, 64))
+        for k in range(images):
+            noisy = np.clip(base + rng.normal(0, 8, base.shape), 0, 255).astype(np.uint8)
+            cv2.imwrite(str(root / name / f"{k}.png"), noisy)
+
+
+def strict_json(text):
+    def refuse(constant):
+        raise ValueError(f"{constant} is no JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_eval_faces_json_is_strict_and_far_is_null_without_strangers(tmp_path, capsys):
+    noise_people(tmp_path / "people", ("anna", "ben", "cleo"))
+    out_json = tmp_path / "faces.json"
+    code, out, err = eva(
+        capsys,
+        "eval",
+        "faces",
+        "--dataset",
+        tmp_path / "people",
+        "--method",
+        "lbph",
+        "--seeds",
+        "1",
+        "--json",
+        out_json,
+    )
+    assert code == 0, err
+    assert strict_json(out_json.read_text())["methods"]["lbph"]["open_set"]["far"] is None
+    assert "far -  train" in out  # was 'far 0.000': no stranger was ever accepted or not
+
+
+def test_eval_faces_far_is_null_when_no_stranger_face_was_found():
+    """The stranger's images held no face (--detect): far was np.mean([]), NaN in the JSON."""
+    from app.commands.faces_eval import evaluate
+
+    rng = np.random.default_rng(3)
+    people = {
+        n: [rng.integers(0, 256, (64, 64), dtype=np.uint8) for _ in range(4)]
+        for n in ("anna", "ben", "cleo")
+    }
+    people["zed"] = [None] * 4
+    names = sorted(people)
+    seed = next(
+        s
+        for s in range(100)
+        if np.random.default_rng(s).choice(names, 1, replace=False)[0] == "zed"
+    )
+    figures = evaluate(people, "lbph", seeds=1, strangers=1, first_seed=seed)["figures"]
+    assert figures["open_set"]["far"] is None
+    json.dumps(figures, allow_nan=False)
+
+
+def test_eval_faces_with_negative_strangers_says_so_in_words(tmp_path, capsys):
+    noise_people(tmp_path, ("anna", "ben", "cleo"))
+    code, _, err = eva(
+        capsys, "eval", "faces", "--dataset", tmp_path, "--method", "lbph", "--strangers=-1"
+    )
+    assert code == 2
+    assert err.splitlines()[-1] == "eva: --strangers -1: the people held out are 0 or more"
