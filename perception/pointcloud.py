@@ -8,6 +8,8 @@ only measured points.
 from __future__ import annotations
 
 import os
+import struct
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -90,15 +92,15 @@ def read_cloud(path: str | os.PathLike[str]) -> Cloud:
 def _read_pcd(path: Path) -> Cloud:
     import pypcd4
 
+    _check_pcd_header(path)
     try:
         pc = pypcd4.PointCloud.from_path(path)
         data = np.atleast_1d(pc.pc_data)
         width, height = int(pc.metadata.width), int(pc.metadata.height)
-    except Exception as err:  # pypcd4 raises many kinds on a damaged file
-        raise CloudError(f"{path}: not a readable PCD file ({type(err).__name__}: {err})") from err
+    except Exception as err:  # pypcd4 raises many kinds (pydantic's over many lines)
+        reason = str(err).strip().splitlines()[0] if str(err).strip() else type(err).__name__
+        raise CloudError(f"{path}: not a PCD point cloud: {reason}") from err
     names = data.dtype.names or ()
-    if not {"x", "y", "z"} <= set(names):
-        raise CloudError(f"{path}: PCD has no x y z fields (fields: {' '.join(names)})")
     if len(data) != width * height:
         raise CloudError(
             f"{path}: PCD is truncated: {len(data)} points for a {width}x{height} grid"
@@ -111,6 +113,125 @@ def _read_pcd(path: Path) -> Cloud:
             break
     labels = data["label"].astype(np.uint32) if "label" in names else None
     return Cloud(points, colors, labels, width, height)
+
+
+# What a PCD header may claim before its points are read: a Kinect's cloud is 307 200
+# points, and a header is a few bytes anyone can write.
+MAX_POINTS = 20_000_000
+_HEADER_BYTES = 1 << 16
+_PCD_KEYS = (
+    "VERSION",
+    "FIELDS",
+    "SIZE",
+    "TYPE",
+    "COUNT",
+    "WIDTH",
+    "HEIGHT",
+    "VIEWPOINT",
+    "POINTS",
+    "DATA",
+)
+_PCD_SIZES = {"F": (4, 8), "U": (1, 2, 4, 8), "I": (1, 2, 4, 8)}
+_ENCODINGS = ("ascii", "binary", "binary_compressed", "binaryscompressed")  # pypcd4's too
+
+
+def _check_pcd_header(path: Path) -> None:
+    """CloudError "<file>: not a PCD point cloud: <reason>" for a header that is no PCD
+    header or claims more points than the file holds, before pypcd4 reads (and allocates)
+    what it claims."""
+
+    def refuse(reason: str) -> CloudError:
+        return CloudError(f"{path}: not a PCD point cloud: {reason}")
+
+    with path.open("rb") as file:
+        header, start = _pcd_header(file.read(_HEADER_BYTES), refuse)
+        file.seek(start)
+        sizes = file.read(8)  # of binary_compressed data: compressed, uncompressed
+        held = os.fstat(file.fileno()).st_size - start
+    fields = header["FIELDS"]
+    for key in ("SIZE", "TYPE", "COUNT"):
+        if len(header[key]) != len(fields):
+            raise refuse(
+                f"the FIELDS line names {len(fields)} fields but {key} gives {len(header[key])}"
+            )
+
+    def whole(key: str, text: str, least: int) -> int:
+        if not text.isdigit() or int(text) < least:
+            raise refuse(f"{key} {text[:20]!r} is not a whole number of {least} or more")
+        return int(text)
+
+    row = 0  # bytes a point
+    for name, kind, size, count in zip(
+        fields, header["TYPE"], header["SIZE"], header["COUNT"], strict=True
+    ):
+        size, count = whole("SIZE", size, 1), whole("COUNT", count, 1)
+        if size not in _PCD_SIZES.get(kind, ()):
+            raise refuse(f"field {name!r} is of TYPE {kind!r} and SIZE {size}, which PCD has not")
+        if name in ("x", "y", "z") and count != 1:
+            raise refuse(f"its {name} field has COUNT {count}; a coordinate is one number")
+        if name in ("rgb", "rgba") and size * count != 4:
+            raise refuse(f"its {name} field is {size * count} bytes; PCL packs a colour in 4")
+        row += size * count
+    if not {"x", "y", "z"} <= set(fields):
+        raise refuse(f"it has no x, y and z fields (its fields: {' '.join(fields)})")
+    width, height = whole("WIDTH", header["WIDTH"][0], 0), whole("HEIGHT", header["HEIGHT"][0], 0)
+    points = whole("POINTS", header["POINTS"][0], 0)
+    if width * height != points:
+        raise refuse(
+            f"WIDTH {width} x HEIGHT {height} is {width * height} points but POINTS {points}"
+        )
+    if points > MAX_POINTS:
+        raise refuse(f"{points} points is more than the {MAX_POINTS} Eva reads")
+    encoding, need = header["DATA"][0], points * row
+    if encoding not in _ENCODINGS:
+        raise refuse(f"DATA {encoding[:20]!r} is not ascii, binary or binary_compressed")
+    if encoding == "binary" and held < need:
+        raise refuse(f"truncated: {points} points need {need} bytes, the file holds {held}")
+    if encoding in ("binary_compressed", "binaryscompressed") and points > 0:
+        if len(sizes) < 8:
+            raise refuse("truncated: the compressed data has no sizes")
+        packed, unpacked = struct.unpack("<II", sizes)
+        if unpacked != need:
+            raise refuse(f"its data unpacks to {unpacked} bytes, {points} points are {need}")
+        if packed > held - 8:
+            raise refuse(
+                f"truncated: {packed} compressed bytes promised, the file holds {held - 8}"
+            )
+
+
+def _pcd_header(
+    head: bytes, refuse: Callable[[str], CloudError]
+) -> tuple[dict[str, list[str]], int]:
+    """The header lines of `head` (the values of each key, COUNT and HEIGHT defaulted) and
+    where the points start; `refuse(reason)` makes the error for one that is no header."""
+    if not head:
+        raise refuse("the file is empty")
+    header: dict[str, list[str]] = {}
+    start = 0
+    for number, raw in enumerate(head.splitlines(keepends=True), start=1):
+        start += len(raw)
+        try:
+            line = raw.decode("ascii").strip()
+        except UnicodeDecodeError:
+            raise refuse(f"line {number} of its header is not text") from None
+        if not line or line.startswith("#"):
+            continue
+        key, *values = line.split()
+        if key not in _PCD_KEYS:
+            raise refuse(f"line {number} starts with {key[:20]!r}, which is no PCD header field")
+        if not values:
+            raise refuse(f"its {key} line has no values")
+        header[key] = values
+        if key == "DATA":
+            break
+    else:
+        raise refuse(f"no DATA line ends a header in its first {_HEADER_BYTES} bytes")
+    for key in ("FIELDS", "SIZE", "TYPE", "WIDTH", "POINTS"):
+        if key not in header:
+            raise refuse(f"its header has no {key} line")
+    header.setdefault("COUNT", ["1"] * len(header["FIELDS"]))
+    header.setdefault("HEIGHT", ["1"])
+    return header, start
 
 
 def _unpack_rgb(packed: np.ndarray) -> np.ndarray:

@@ -263,7 +263,7 @@ def test_eval_segmentation_names_the_clouds_it_left_out(tmp_path, capsys):
     assert left_out(err)[0] == (
         f"left out {tmp_path / 'ball.pcd'}: no 'label' field, nothing to score against"
     )
-    assert left_out(err)[1].startswith(f"left out {cut}: not a readable PCD file")
+    assert left_out(err)[1].startswith(f"left out {cut}: not a PCD point cloud: truncated")
     assert len(left_out(err)) == 2 and f"2 left out of {tmp_path}" in err
     assert "LICENSE" not in err
     (tmp_path / "scene.pcd").unlink()

@@ -453,3 +453,108 @@ def test_eval_faces_with_negative_strangers_says_so_in_words(tmp_path, capsys):
     )
     assert code == 2
     assert err.splitlines()[-1] == "eva: --strangers -1: the people held out are 0 or more"
+
+
+# -- PCD: the header is checked in words before pypcd4 reads what it claims ---------------
+
+PCD = (
+    "# .PCD v0.7\nVERSION 0.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\n"
+    "WIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n"
+)
+POINTS = "0 0 1\n1 0 1\n0 1 1\n"
+
+
+def compressed_claiming(unpacked):
+    head = PCD.replace("DATA ascii", "DATA binary_compressed").encode()
+    return head + struct.pack("<II", 4, unpacked) + b"\0" * 4
+
+
+BAD_PCDS = {
+    "sizes": (
+        PCD.replace("SIZE 4 4 4", "SIZE 4 4") + POINTS,
+        "the FIELDS line names 3 fields but SIZE gives 2",
+    ),
+    "type": (
+        PCD.replace("TYPE F F F", "TYPE F F Q") + POINTS,
+        "field 'z' is of TYPE 'Q' and SIZE 4, which PCD has not",
+    ),
+    "width": (
+        PCD.replace("WIDTH 3", "WIDTH -5") + POINTS,
+        "WIDTH '-5' is not a whole number of 0 or more",
+    ),
+    "points": (
+        PCD.replace("POINTS 3", "POINTS 99999999999") + POINTS,
+        "WIDTH 3 x HEIGHT 1 is 3 points but POINTS 99999999999",
+    ),
+    "data": (
+        PCD.replace("DATA ascii", "DATA zip") + POINTS,
+        "DATA 'zip' is not ascii, binary or binary_compressed",
+    ),
+    "count": (
+        PCD.replace("COUNT 1 1 1", "COUNT 1 1 0") + POINTS,
+        "COUNT '0' is not a whole number of 1 or more",
+    ),
+    "xyz": (
+        PCD.replace("FIELDS x y z", "FIELDS x y q") + POINTS,
+        "it has no x, y and z fields (its fields: x y q)",
+    ),
+    "empty": ("", "the file is empty"),
+    "no_header": ("0 0 1\n", "line 1 starts with '0', which is no PCD header field"),
+    "latin_1": (
+        PCD.replace("FIELDS x y z", "FIELDS x y z é") + POINTS,
+        "line 3 of its header is not text",
+    ),
+    "text_points": (PCD + "a b c\n", "could not convert string 'a' to float32"),
+    "binary": (
+        PCD.replace("WIDTH 3", "WIDTH 9000000")
+        .replace("POINTS 3", "POINTS 9000000")
+        .replace("ascii", "binary")
+        + "\0" * 36,
+        "truncated: 9000000 points need 108000000 bytes, the file holds 36",
+    ),
+    "compressed": (
+        compressed_claiming(4_000_000_000),
+        "its data unpacks to 4000000000 bytes, 3 points are 36",
+    ),
+    "huge": (
+        PCD.replace("WIDTH 3", "WIDTH 30000000").replace("POINTS 3", "POINTS 30000000"),
+        "30000000 points is more than the 20000000 Eva reads",
+    ),
+}
+
+
+@pytest.mark.parametrize("name", BAD_PCDS)
+def test_a_bad_pcd_header_is_one_line_in_words_naming_the_file(tmp_path, capsys, name):
+    text, why = BAD_PCDS[name]
+    path = tmp_path / f"{name}.pcd"
+    path.write_bytes(text if isinstance(text, bytes) else text.encode("latin-1"))
+    code, out, err = eva(capsys, "objects", "segment", path)
+    assert code == 2
+    assert err.startswith(f"eva: {path}: not a PCD point cloud: {why}")
+    assert len(err.splitlines()) == 1 and "pydantic" not in err and "Traceback" not in err
+
+
+def test_a_pcd_camera_names_a_bad_cloud_and_plays_the_next(tmp_path):
+    from app.tabletop import load_depth_frame
+    from hardware.pcd_camera import PcdCamera
+    from hardware.protocols import DeviceError
+
+    (tmp_path / "1.pcd").write_text(PCD + POINTS)
+    (tmp_path / "2.pcd").write_text(PCD.replace("SIZE 4 4 4", "SIZE 4 4") + POINTS)
+    (tmp_path / "3.pcd").write_text(PCD + POINTS)
+    camera = PcdCamera(tmp_path, load_depth_frame, loop=False)
+    camera.open()
+    assert camera.read().points.shape == (1, 3, 3)  # the 3x1 grid
+    with pytest.raises(DeviceError) as refused:
+        camera.read()
+    assert f"{tmp_path / '2.pcd'}: not a PCD point cloud: the FIELDS line names 3" in str(
+        refused.value
+    )
+    assert camera.read().points.shape == (1, 3, 3)  # the 3x1 grid
+
+
+def test_an_empty_cloud_is_read_and_then_said_to_hold_nothing(tmp_path, capsys):
+    path = tmp_path / "none.pcd"
+    path.write_text(PCD.replace("WIDTH 3", "WIDTH 0").replace("POINTS 3", "POINTS 0"))
+    code, _, err = eva(capsys, "objects", "segment", path)
+    assert (code, err) == (2, "eva: cloud has 0 measured points: nothing to segment\n")
