@@ -54,14 +54,16 @@ class FollowMeter:
         self._was_in_reach = None
 
     def summary(self) -> dict:
+        """The figures; one that no frame defined is None (null in JSON), not 0.0: a
+        session that never saw a face in reach did not centre it 0 % of the time."""
         return {
             "frames": self.frames,
             "frames_face_visible": self.frames_face_visible,
             "frames_in_reach": self.frames_in_reach,
             "centred_fraction": round(self.frames_centred / self.frames_in_reach, 4)
             if self.frames_in_reach
-            else 0.0,
-            "mean_error_px": round(sum(self.errors) / len(self.errors), 2) if self.errors else 0.0,
+            else None,
+            "mean_error_px": round(sum(self.errors) / len(self.errors), 2) if self.errors else None,
             # None when the person never left the head's reach while it was following.
             "reacquired": all(self._reacquired) if self._reacquired else None,
             "times_left_reach": len(self._returned_at),

@@ -86,7 +86,8 @@ def _bench_pipeline(args: argparse.Namespace) -> int:
     figures = measure_pipeline(seconds=args.seconds)
     if load is not None:
         figures = {"alone": figures, "with_speech": measure_pipeline(args.seconds, alongside=load)}
-    print(json.dumps(figures, indent=2))
+    text = json.dumps(figures, indent=2, allow_nan=False)  # a NaN would be no JSON
+    print(text)
     if args.json:
-        Path(args.json).write_text(json.dumps(figures, indent=2) + "\n")
+        Path(args.json).write_text(text + "\n")
     return 0
