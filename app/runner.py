@@ -19,7 +19,7 @@ from app.progress import TerminalBar
 from app.recording import Recorder, RecordingDepthCamera
 from app.schedule import CommandSchedule, TypedCommands
 from app.session import LiveSession, LockstepSession, Session, SimulatedSession
-from speech.command_file import iter_commands, open_commands
+from speech.command_file import MAX_SESSION_S, iter_commands, open_commands, stdin_lines
 from speech.commands import CommandLanguage
 
 # Exit codes: 0 the session ended normally, 2 bad input or a device failed at start.
@@ -43,15 +43,26 @@ class RunOptions:
     faces_dir: str | None = None  # the face database, if not in the data directory
 
 
-def schedule_for(commands: str):
-    """Commands from a file, a pipe, or typed live on a terminal."""
-    if commands == "-" and sys.stdin.isatty():
-        print("Type commands (e.g. 'follow me', 'stop', 'goodbye'); Ctrl-D ends.", file=sys.stderr)
-        return TypedCommands(iter_commands(sys.stdin, "<stdin>"))
-    read = open_commands(commands)
+def schedule_for(commands: str, max_s: float | None = None):
+    """Commands from a file, or from stdin (a pipe or typed live on a terminal) as they
+    are read. A time stamp beyond the session's end (`max_s`, at most MAX_SESSION_S) is
+    skipped: nothing would ever run it."""
+    longest = min(max_s, MAX_SESSION_S) if max_s is not None else MAX_SESSION_S
+    if commands == "-":
+        if sys.stdin.isatty():
+            print(
+                "Type commands (e.g. 'follow me', 'stop', 'goodbye'); Ctrl-D ends.",
+                file=sys.stderr,
+            )
+        return TypedCommands(iter_commands(stdin_lines(), "<stdin>", longest), _tell)
+    read = open_commands(commands, longest)
     for problem in read.problems:
-        print(f"eva: skipped {problem}", file=sys.stderr)
-    return CommandSchedule(read.commands)
+        _tell(f"skipped {problem}")
+    return CommandSchedule(read.commands, tell=_tell)
+
+
+def _tell(message: str) -> None:
+    print(f"eva: {message}", file=sys.stderr, flush=True)
 
 
 def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int, dict]:
@@ -69,7 +80,7 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     if schedule is None and (options.listen or options.wavs):
         schedule, microphone = _spoken(config, options, robot, language)
     elif schedule is None:
-        schedule = schedule_for(options.commands)
+        schedule = schedule_for(options.commands, options.max_s)
     video = None
     if options.video:
         video = VideoSink(options.video, config.sim.fps, (robot.camera.width, robot.camera.height))

@@ -12,6 +12,7 @@ from speech import (
     open_commands,
     read_commands,
 )
+from speech.command_file import MAX_LINE, bounded_lines, stdin_lines
 
 
 def test_plain_lines_comments_and_blanks():
@@ -75,7 +76,10 @@ def test_readable_text_that_is_no_command_is_kept():
         ("follow\x00me", "control character U+0000"),
         ("look \x1b[31mleft", "control character U+001B"),
         ("caf\ufffd follow", "undecodable bytes"),
-        ("x" * 201, "201 characters long, more than 200"),
+        ("x" * 201, "longer than 200 characters"),
+        ("86400.5 goodbye", "time stamp 86400.5 s is beyond the longest session (86400 s)"),
+        ("999999999 goodbye", "time stamp 999999999 s is beyond the longest session"),
+        ("25:00:00 goodbye", "time stamp 90000 s is beyond the longest session"),
     ],
 )
 def test_garbage_lines_are_skipped_and_reported(line, what):
@@ -127,20 +131,40 @@ def test_open_commands_reads_a_file_and_reports_bad_bytes(tmp_path):
     assert problems[0].message.startswith(f"{path}:3: undecodable bytes")
 
 
-def test_open_commands_dash_reads_stdin(monkeypatch):
-    monkeypatch.setattr(
-        sys, "stdin", io.TextIOWrapper(io.BytesIO(b"1 hello\n2 \xff\n"), encoding="utf-8")
-    )
-    commands, problems = open_commands("-")
+def test_stdin_lines_decode_as_a_file_does(monkeypatch, tmp_path):
+    piped = tmp_path / "piped"
+    piped.write_bytes(b"\xef\xbb\xbf1 hello\n2 \xff\n")
+    with piped.open(encoding="ascii") as stdin:  # its own decoding is not the one used
+        monkeypatch.setattr(sys, "stdin", stdin)
+        commands, problems = read_commands(stdin_lines(), "<stdin>")
     assert commands == [TimedCommand(1.0, "hello", 1)]
     assert [p.message for p in problems] == [
         "<stdin>:2: undecodable bytes (the file is not UTF-8 text)"
     ]
 
 
-def test_open_commands_dash_reads_a_text_stdin(monkeypatch):
+def test_stdin_lines_read_a_text_stdin(monkeypatch):
     monkeypatch.setattr(sys, "stdin", io.StringIO("stop\n"))
-    assert open_commands("-").commands == [TimedCommand(None, "stop", 1)]
+    assert read_commands(stdin_lines()).commands == [TimedCommand(None, "stop", 1)]
+
+
+def test_a_line_without_end_is_one_problem_and_is_not_held_whole():
+    endless = io.StringIO("hello\n" + "x" * 1_000_000 + "\nstop\n")
+    lines = list(bounded_lines(endless))
+    assert max(map(len, lines)) <= MAX_LINE + 2
+    commands, problems = read_commands(lines, "s")
+    assert [(c.text, c.line) for c in commands] == [("hello", 1), ("stop", 3)]
+    assert [p.message for p in problems] == ["s:2: line is longer than 200 characters"]
+
+
+def test_the_session_end_bounds_time_stamps_when_given(tmp_path):
+    path = tmp_path / "script.txt"
+    path.write_text("1 hello\n120 goodbye\n")
+    commands, problems = open_commands(path, longest_s=60.0)
+    assert [c.text for c in commands] == ["hello"]
+    assert [p.message for p in problems] == [
+        f"{path}:2: time stamp 120 s is beyond the longest session (60 s)"
+    ]
 
 
 def test_open_commands_missing_path_or_directory(tmp_path):

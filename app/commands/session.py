@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -42,6 +43,12 @@ def register(cli: Commands) -> None:
         "--wav", action="append", default=[], metavar="FILE", help="commands spoken in a WAV"
     )
     run.add_argument("--record", metavar="DIR", help="record frames, poses and commands")
+    run.add_argument(
+        "--max-s",
+        type=_seconds,
+        metavar="S",
+        help="say goodbye after S seconds of session time at the latest",
+    )
     run.set_defaults(handler=_run)
 
     replay = cli.top.add_parser("replay", help="re-run perception and the chart on a recording")
@@ -77,6 +84,17 @@ def _session_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--port", type=int, help="dashboard port (dashboard.port, default 8080)")
 
 
+def _seconds(text: str) -> float:
+    """A positive, finite number of seconds, or argparse's usage error (exit 2)."""
+    try:
+        seconds = float(text)
+    except ValueError:
+        seconds = math.nan
+    if not (math.isfinite(seconds) and seconds > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
+    return seconds
+
+
 def config_of(args: argparse.Namespace) -> Config:
     """The configuration file of --config with the command line's overrides applied."""
     from app.config import load_config, set_value
@@ -109,6 +127,7 @@ def _run(args: argparse.Namespace) -> int:
         report=args.report,
         simulated=args.sim,
         commands=args.commands,
+        max_s=args.max_s,
         record=args.record,
         listen=args.listen,
         wavs=tuple(args.wav),
@@ -124,11 +143,11 @@ def _replay(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     session = replay(args.folder, args.data_dir)
     report = make_report(session, session.chart, time.perf_counter() - started)
+    text = json.dumps(report, indent=2, allow_nan=False)  # a NaN would be no JSON
     if args.report:
-        Path(args.report).write_text(json.dumps(report, indent=2) + "\n", encoding="utf-8")
+        Path(args.report).write_text(text + "\n", encoding="utf-8")
     else:
-        json.dump(report, sys.stdout, indent=2)
-        print()
+        print(text)
     return 0
 
 
@@ -141,7 +160,7 @@ def _soak(args: argparse.Namespace) -> int:
         figures = soak(config_of(args), args.minutes, progress=bar)
     finally:
         bar.finish()
-    text = json.dumps(figures, indent=2)
+    text = json.dumps(figures, indent=2, allow_nan=False)
     if args.json:
         Path(args.json).write_text(text + "\n", encoding="utf-8")
     print(text)

@@ -1,0 +1,244 @@
+"""Commands that would make a session hang or grow without end: a time stamp far beyond any
+session, a pipe read to its end before anything runs, a flood of lines; and the session
+report's figures that no frame defined, written as JSON's null.
+
+The subprocesses' timeouts are guards against the old hangs, not timing asserts."""
+
+import json
+import os
+import queue
+import subprocess
+import sys
+import threading
+
+import pytest
+
+from app.report import FollowMeter
+from app.schedule import CommandSchedule, TypedCommands
+from speech.command_file import TimedCommand, iter_commands
+
+GUARD_S = 300  # a first run in a test run also trains the built-in object model
+
+
+@pytest.fixture
+def transcript(tmp_path):
+    config = tmp_path / "transcript.toml"
+    config.write_text('[speaker]\nkind = "transcript"\n')
+    return str(config)
+
+
+def eva(*args: str) -> list[str]:
+    return [sys.executable, "-m", "app.cli", *args]
+
+
+def strict_json(text: str):
+    """JSON as the standard has it: NaN and Infinity are refused."""
+
+    def refuse(constant: str):
+        raise ValueError(f"{constant} is not JSON")
+
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_a_time_stamp_beyond_any_session_is_skipped_by_line_and_the_session_ends(
+    tmp_path, transcript
+):
+    commands = tmp_path / "commands.txt"
+    commands.write_text("0.5 hello\n999999999 goodbye\n")
+    result = subprocess.run(
+        eva("run", "--sim", "--commands", str(commands), "--config", transcript),
+        capture_output=True,
+        text=True,
+        timeout=GUARD_S,
+    )
+    assert result.returncode == 0, result.stderr
+    assert (
+        f"eva: skipped {commands}:2: time stamp 999999999 s is beyond the longest session "
+        "(86400 s)" in result.stderr
+    )
+    assert "Eva: Hello, I am Eva." in result.stdout and "Eva: Goodbye!" in result.stdout
+    assert "Traceback" not in result.stderr
+
+
+def test_a_time_stamp_beyond_max_s_is_skipped(tmp_path, transcript):
+    commands = tmp_path / "commands.txt"
+    commands.write_text("0.5 hello\n50 look left\n")
+    report = tmp_path / "report.json"
+    result = subprocess.run(
+        eva("run", "--sim", "--commands", str(commands), "--max-s", "5", "--config", transcript)
+        + ["--report", str(report)],
+        capture_output=True,
+        text=True,
+        timeout=GUARD_S,
+    )
+    assert result.returncode == 0, result.stderr
+    assert f"{commands}:2: time stamp 50 s is beyond the longest session (5 s)" in result.stderr
+    written = strict_json(report.read_text())
+    assert [c["text"] for c in written["commands"]] == ["hello", "goodbye"]
+    assert written["sim_s"] < 5.0  # the commands ran out: it did not wait for line 2
+    # No frame followed anyone: the figures are undefined, not 0.
+    assert written["follow"]["frames"] == 0
+    assert written["follow"]["centred_fraction"] is None
+    assert written["follow"]["mean_error_px"] is None
+
+
+@pytest.mark.parametrize("max_s", ["nan", "inf", "0", "-3", "soon"])
+def test_max_s_must_be_a_positive_number_of_seconds(max_s):
+    result = subprocess.run(
+        eva("run", "--sim", "--max-s", max_s), capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 2
+    assert f"--max-s: expected a positive number of seconds, got '{max_s}'" in result.stderr
+
+
+def test_a_session_waiting_long_for_its_next_command_says_so(tmp_path, transcript):
+    commands = tmp_path / "commands.txt"
+    commands.write_text("# a long pause\n45 goodbye\n")
+    result = subprocess.run(
+        eva("run", "--sim", "--commands", str(commands), "--config", transcript),
+        capture_output=True,
+        text=True,
+        timeout=GUARD_S,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "eva: next command at 00:00:45 (line 2), waiting" in result.stderr
+    assert result.stderr.count("waiting") == 1
+    assert "Eva: Goodbye!" in result.stdout
+
+
+def test_schedules_tell_of_a_far_command_once():
+    told = []
+    schedule = CommandSchedule([TimedCommand(3725.0, "goodbye", 4)], tell=told.append)
+    assert list(schedule.due(0.0)) == [] and list(schedule.due(10.0)) == []
+    assert told == ["next command at 01:02:05 (line 4), waiting"]
+    near = CommandSchedule([TimedCommand(20.0, "goodbye", 1)], tell=told.append)
+    assert list(near.due(0.0)) == [] and len(told) == 1
+
+
+def test_stdin_lines_run_in_order_timed_ones_at_their_time_or_at_once():
+    told = []
+    lines = ["hello", "5 look left", "stop", "3 sleep", "100 goodbye"]
+    typed = TypedCommands(iter_commands(lines, "<stdin>"), told.append)
+    typed._thread.join(timeout=60)  # the reader has read every line
+    texts = lambda now: [command.text for _, command in typed.due(now)]  # noqa: E731
+    assert texts(0.0) == ["hello"]
+    assert texts(0.0) == [] and texts(4.9) == []  # look left waits for 5 s, stop behind it
+    assert texts(5.0) == ["look left"] and texts(5.0) == ["stop"] and texts(5.0) == []
+    assert not typed.exhausted
+    assert texts(6.0) == [] and texts(7.0) == []
+    assert told == [
+        "skipped <stdin>:4: time stamp 3 s is before 5 s at line 2",
+        "next command at 00:01:40 (line 5), waiting",
+    ]
+    assert texts(250.0) == ["goodbye"]  # past its time: at once
+    assert texts(250.0) == [] and typed.exhausted and typed.last_t == 250.0
+
+
+def _lines_of(stream, into: queue.Queue) -> threading.Thread:
+    def read() -> None:
+        for line in stream:
+            into.put(line)
+        into.put(None)
+
+    thread = threading.Thread(target=read, daemon=True)
+    thread.start()
+    return thread
+
+
+def _wait_for(lines: queue.Queue, wanted: str, seen: list[str]) -> None:
+    """Reads lines until `wanted` appears; the guard fails a session that never says it."""
+    while True:
+        try:
+            line = lines.get(timeout=GUARD_S)
+        except queue.Empty:
+            pytest.fail(f"no {wanted!r} within {GUARD_S} s; output so far: {seen}")
+        if line is None:
+            pytest.fail(f"output ended without {wanted!r}: {seen}")
+        seen.append(line)
+        if wanted in line:
+            return
+
+
+def test_piped_commands_run_as_they_arrive_not_when_the_pipe_closes(tmp_path, transcript):
+    errors = tmp_path / "stderr.txt"
+    with errors.open("w") as stderr:
+        eva_run = subprocess.Popen(
+            eva("run", "--sim", "--commands", "-", "--config", transcript),
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+        )
+    try:
+        lines: queue.Queue = queue.Queue()
+        reader = _lines_of(eva_run.stdout, lines)
+        seen: list[str] = []
+        eva_run.stdin.write("hello\n12:xx follow me\n")
+        eva_run.stdin.flush()
+        _wait_for(lines, "Eva: Hello, I am Eva.", seen)  # answered, the pipe still open
+        eva_run.stdin.write("what is the weather like\n")
+        eva_run.stdin.flush()
+        _wait_for(lines, "Eva:", seen)
+        eva_run.stdin.write("goodbye\n")
+        eva_run.stdin.close()
+        _wait_for(lines, "Eva: Goodbye!", seen)
+        assert eva_run.wait(timeout=GUARD_S) == 0, errors.read_text()
+        reader.join(timeout=GUARD_S)
+    finally:
+        eva_run.kill()
+        eva_run.wait()
+    said = errors.read_text()
+    assert "eva: skipped <stdin>:2: malformed time stamp '12:xx'" in said
+    assert "Traceback" not in said and "Fatal Python error" not in said
+
+
+def _peak_rss_mb(command: list[str], stdin) -> tuple[int, float]:
+    """(exit code, peak resident memory in MiB) of `command`, read from its own rusage."""
+    child = subprocess.Popen(
+        command, stdin=stdin, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    try:
+        # Drain stderr beside the wait so a chatty child cannot block on a full pipe.
+        drained = threading.Thread(target=child.stderr.read, daemon=True)
+        drained.start()
+        timer = threading.Timer(GUARD_S, child.kill)
+        timer.start()
+        try:
+            _, status, usage = os.wait4(child.pid, 0)
+        finally:
+            timer.cancel()
+        child.returncode = os.waitstatus_to_exitcode(status)
+    finally:
+        child.kill()  # nothing if it has ended
+    return child.returncode, usage.ru_maxrss / 1024.0
+
+
+def test_a_flood_of_piped_lines_is_held_back_in_the_pipe_and_max_s_ends_it(transcript):
+    run = eva("run", "--sim", "--commands", "-", "--max-s", "3", "--config", transcript)
+    code, baseline_mb = _peak_rss_mb(run, subprocess.DEVNULL)  # no commands, same session
+    assert code == 0
+    producer = subprocess.Popen(
+        'yes "follow me" | head -n 2000000', shell=True, stdout=subprocess.PIPE
+    )
+    try:
+        code, flood_mb = _peak_rss_mb(run, producer.stdout)
+        producer.stdout.close()  # its writers now get a broken pipe and end
+    finally:
+        producer.wait(timeout=GUARD_S)
+    assert code == 0
+    # Two million commands held would be several hundred MiB (they were, at ~300 bytes each).
+    assert flood_mb < baseline_mb + 100, (baseline_mb, flood_mb)
+
+
+def test_a_follow_meter_that_saw_no_face_in_reach_gives_null_not_zero():
+    meter = FollowMeter(640, 480)
+    assert meter.summary()["centred_fraction"] is None
+    meter.add(0.0, None, False, False)  # following, nobody there
+    meter.add(0.1, (320.0, 240.0), False, False)  # a face, but out of the head's reach
+    summary = meter.summary()
+    assert summary["frames"] == 2
+    assert summary["centred_fraction"] is None and summary["mean_error_px"] is None
+    assert strict_json(json.dumps(summary, allow_nan=False))["centred_fraction"] is None
+    meter.add(0.2, (320.0, 240.0), True, True)
+    assert meter.summary()["centred_fraction"] == 1.0
+    assert meter.summary()["mean_error_px"] == 0.0
