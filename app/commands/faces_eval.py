@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common, tell_left_out
+from app.cli_args import whole
 from app.commands.people import IMAGE_SUFFIXES
 
 if TYPE_CHECKING:
@@ -36,7 +37,7 @@ def register(cli: Commands) -> None:
     faces.add_argument("--dataset", required=True, metavar="DIR")
     faces.add_argument("--method", choices=(*METHODS, "all"), default="all")
     faces.add_argument("--split", choices=("half",), default="half")
-    faces.add_argument("--seeds", type=int, default=5)
+    faces.add_argument("--seeds", type=whole(1, 100), default=5)
     faces.add_argument("--detect", action="store_true", help="detect faces first (photos)")
     faces.add_argument("--strangers", type=int, default=0, metavar="K")
     faces.add_argument(

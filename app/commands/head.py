@@ -7,6 +7,7 @@ import time
 from typing import TYPE_CHECKING
 
 from app.cli import EXIT_FAILED, Commands, add_common
+from app.cli_args import decimal
 
 if TYPE_CHECKING:
     from hardware.dynamixel import DynamixelHead
@@ -23,8 +24,8 @@ def register(cli: Commands) -> None:
     _bus_flags(check)
     check.set_defaults(handler=_check)
     move = sub.add_parser("move", help="move the head to PAN TILT degrees")
-    move.add_argument("pan", type=float, help="degrees, positive to the left")
-    move.add_argument("tilt", type=float, help="degrees, positive up")
+    move.add_argument("pan", type=decimal(-180, 180), help="degrees, positive to the left")
+    move.add_argument("tilt", type=decimal(-180, 180), help="degrees, positive up")
     _bus_flags(move)
     move.set_defaults(handler=_move)
 

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common, tell_left_out
+from app.cli_args import whole
 from app.paths import data_dir
 
 if TYPE_CHECKING:
@@ -38,7 +39,7 @@ def register(cli: Commands) -> None:
     train = sub.add_parser("train", help="train a model from meshes (one folder per class)")
     add_common(train)
     train.add_argument("mesh_dir", metavar="MESH_DIR")
-    train.add_argument("--views", type=int, default=40, help="rendered views per mesh")
+    train.add_argument("--views", type=whole(1, 1000), default=40, help="rendered views per mesh")
     _add_poses(train)
     _add_stretch(train)
     train.add_argument("--out", metavar="MODEL", help="model file (default: data dir)")
@@ -60,7 +61,7 @@ def register(cli: Commands) -> None:
     desc = sub.add_parser("esf", help="the 640-value ESF descriptor of a cloud")
     add_common(desc)
     desc.add_argument("cloud", metavar="CLOUD")
-    desc.add_argument("--seed", type=int, default=0)
+    desc.add_argument("--seed", type=whole(0, 2**32 - 1), default=0)
     desc.add_argument("--json", action="store_true")
     desc.set_defaults(handler=_esf)
 
@@ -74,13 +75,13 @@ def register(cli: Commands) -> None:
     add_common(ev_obj)
     ev_obj.add_argument("--meshes", metavar="DIR")
     ev_obj.add_argument("--split", choices=("views", "instances"), default="views")
-    ev_obj.add_argument("--seeds", type=int, default=1)
+    ev_obj.add_argument("--seeds", type=whole(1, 100), default=1)
     ev_obj.add_argument("--train-meshes", metavar="A")
     ev_obj.add_argument("--test-meshes", metavar="B")
-    ev_obj.add_argument("--views", type=int, default=40, help="rendered views per mesh")
+    ev_obj.add_argument("--views", type=whole(1, 1000), default=40, help="rendered views per mesh")
     _add_poses(ev_obj)
     _add_stretch(ev_obj)
-    ev_obj.add_argument("--workers", type=int, default=1, help="processes rendering views")
+    ev_obj.add_argument("--workers", type=whole(1, 64), default=1, help="processes rendering views")
     ev_obj.add_argument(
         "--cache",
         metavar="DIR",

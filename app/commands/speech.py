@@ -9,6 +9,7 @@ import sys
 from pathlib import Path
 
 from app.cli import Commands, add_common, tell_left_out
+from app.cli_args import decimal
 
 # speech.commands' LANGUAGES, written out so that building the parser does not import the
 # command languages; tests/test_cli.py checks they agree.
@@ -53,7 +54,7 @@ def _engine_flags(parser: argparse.ArgumentParser) -> None:
         "--whisper-model", metavar="DIR", help="CTranslate2 Whisper folder (default: tiny.en)"
     )
     parser.add_argument(
-        "--threshold", type=float, help="minimum confidence (default: the engine's own)"
+        "--threshold", type=decimal(0, 1), help="minimum confidence (default: the engine's own)"
     )
     parser.add_argument(
         "--adaptation",
