@@ -41,6 +41,7 @@ class RunOptions:
     port: int | None = None
     data_dir: str | None = None
     faces_dir: str | None = None  # the face database, if not in the data directory
+    ros: bool = False  # a ROS 2 peer (also when ros.enabled)
 
 
 def schedule_for(commands: str, max_s: float | None = None):
@@ -75,6 +76,7 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     if isinstance(schedule, Future):
         schedule = schedule.result()
     robot = built.robot
+    ros = _start_ros(config, options, robot)
     language = session_language(config)
     microphone = None
     if schedule is None and (options.listen or options.wavs):
@@ -91,7 +93,7 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
         recorder = Recorder(options.record, dataclasses.asdict(config), geometry, config.sim.fps)
         if robot.depth is not None:
             robot.depth = RecordingDepthCamera(robot.depth, recorder)
-    board, dashboard = _start_dashboard(config, options)
+    board, dashboard = _start_dashboard(config, options, ros.board if ros else None)
     common = {"video": video, "max_s": options.max_s, "recorder": recorder, "status": board}
     session: Session
     if built.world is not None:
@@ -114,6 +116,8 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
             video.close()
         if dashboard is not None:
             dashboard.stop()
+        if ros is not None:
+            ros.stop()
         if microphone is not None:
             microphone.close()
     report = make_report(session, chart, time.perf_counter() - started)
@@ -181,21 +185,34 @@ def _spoken(config: Config, options: RunOptions, robot, language: CommandLanguag
     return heard, microphone
 
 
-def _start_dashboard(config: Config, options: RunOptions):
-    """(board, server) for --dashboard, or (None, None); a busy port is said, not fatal."""
+def _start_ros(config: Config, options: RunOptions, robot):
+    """The ROS 2 interface for --ros or ros.enabled, else None. One that cannot start is an
+    error naming why (RosError: exit 2): asked to be a ROS 2 peer, Eva does not run alone."""
+    if not (options.ros or config.ros.enabled):
+        return None
+    from app.ros.node import RosBoard, RosInterface
+
+    ros = RosInterface(config.ros, RosBoard(), robot).start()
+    print(f"eva: ROS 2 on {ros.where}", file=sys.stderr)
+    return ros
+
+
+def _start_dashboard(config: Config, options: RunOptions, board=None):
+    """(board, server) for --dashboard, or (board, None); a busy port is said, not fatal.
+    `board` is the ROS 2 interface's, which the dashboard then reads too."""
     if not options.dashboard:
-        return None, None
+        return board, None
     from app.dashboard import Dashboard, DashboardError
     from app.status import StatusBoard
 
-    board = StatusBoard()
+    shared, board = board, board or StatusBoard()
     host = options.host or config.dashboard.host
     port = options.port if options.port is not None else config.dashboard.port
     try:
         dashboard = Dashboard(board, host, port, token=config.dashboard.token or None).start()
     except DashboardError as err:
         print(f"eva: no dashboard: {err}; Eva runs on without it", file=sys.stderr)
-        return None, None
+        return shared, None
     print(f"eva: dashboard at {dashboard.url}", file=sys.stderr)
     return board, dashboard
 
