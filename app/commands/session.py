@@ -82,6 +82,9 @@ def _session_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--dashboard", action="store_true", help="serve the live dashboard")
     parser.add_argument("--host", help="dashboard address (dashboard.host, default 127.0.0.1)")
     parser.add_argument("--port", type=int, help="dashboard port (dashboard.port, default 8080)")
+    parser.add_argument(
+        "--ros", action="store_true", help="be a ROS 2 peer: topics under ros.namespace (/eva)"
+    )
 
 
 def _seconds(text: str) -> float:
@@ -117,6 +120,7 @@ def _demo(args: argparse.Namespace) -> int:
 def _dashboard_options(options: RunOptions, args: argparse.Namespace) -> None:
     options.dashboard, options.host, options.port = args.dashboard, args.host, args.port
     options.data_dir = args.data_dir
+    options.ros = args.ros
 
 
 def _run(args: argparse.Namespace) -> int:
