@@ -136,6 +136,13 @@ class RosConfig:
 
 
 @dataclass
+class LimitsConfig:
+    # the largest image Eva decodes (photos for `people add`, an image-folder camera), read
+    # from the file's header first: a small file can claim a picture of gigabytes
+    max_image_pixels: int = 40_000_000
+
+
+@dataclass
 class Config:
     camera: CameraConfig = field(default_factory=CameraConfig)
     head: HeadConfig = field(default_factory=HeadConfig)
@@ -148,6 +155,7 @@ class Config:
     speech: SpeechConfig = field(default_factory=SpeechConfig)
     dashboard: DashboardConfig = field(default_factory=DashboardConfig)
     ros: RosConfig = field(default_factory=RosConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
 
 
 CHOICES = {
@@ -236,6 +244,7 @@ RANGES: dict[tuple[str, str], Range] = {
     ("objects", "frames"): Range(1, 100),
     ("speech", "confidence_threshold"): Range(0.0, 1.0),
     ("dashboard", "port"): Range(1, 65535),
+    ("limits", "max_image_pixels"): Range(1_000_000, 1_000_000_000),
     ("ros", "domain_id"): Range(-1, 232, why="ROS 2's domain ids; -1: $ROS_DOMAIN_ID"),
     ("ros", "camera_hz"): Range(0.0, 30.0, low_open=True, why="images per second"),
 }

@@ -176,7 +176,11 @@ def _build_devices(config: Config, simulated: bool) -> Build:
         robot = Robot(camera, head, speaker, FrameFeed(lockstep=True), detector, follow, clock)
         return Build(robot, world)
     camera = OpenCVCamera(
-        config.camera.source, width=config.camera.width, height=config.camera.height, fov_deg=fov
+        config.camera.source,
+        width=config.camera.width,
+        height=config.camera.height,
+        fov_deg=fov,
+        max_pixels=config.limits.max_image_pixels,
     )
     follow = build_follow_settings(config, live=True)
     robot = Robot(camera, build_head(config), speaker, FrameFeed(lockstep=False), detector, follow)

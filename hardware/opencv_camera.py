@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from hardware.image_files import ImageFileError, quiet_opencv, read_image
+from hardware.image_files import MAX_IMAGE_PIXELS, ImageFileError, quiet_opencv, read_image
 from hardware.protocols import DeviceError, Frame
 
 log = logging.getLogger(__name__)
@@ -53,6 +53,7 @@ class OpenCVCamera:
         height: int = 480,
         fov_deg: tuple[float, float] = (58.0, 45.0),
         clock: Callable[[], float] = time.monotonic,
+        max_pixels: int = MAX_IMAGE_PIXELS,
     ):
         text = os.fspath(source) if not isinstance(source, int) else str(source)
         self.name = f"camera {text}"
@@ -60,6 +61,7 @@ class OpenCVCamera:
         self.height = height
         self.fov_deg = fov_deg
         self._clock = clock
+        self._max_pixels = max_pixels  # of a folder's images
         self._index: int | None = int(text) if text.isdigit() else None
         self._path = Path(text)
         self._capture: cv2.VideoCapture | None = None
@@ -174,7 +176,8 @@ class OpenCVCamera:
         while self._images:
             path = self._images.popleft()
             try:
-                image = read_image(path, cv2.IMREAD_COLOR)  # also turns grey into BGR
+                # also turns grey into BGR
+                image = read_image(path, cv2.IMREAD_COLOR, self._max_pixels)
             except ImageFileError as err:
                 log.warning("%s: skipping %s", self.name, err)
                 continue

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common
+from app.config import LimitsConfig, load_config
 from app.paths import data_dir
 from facedb import FaceDB, FaceDBError, validate_name
 
@@ -74,10 +75,13 @@ def _list(args: argparse.Namespace) -> int:
 
 
 def faces_from_dir(
-    folder: str | Path, cropped: bool, faceless: list[Path] | None = None
+    folder: str | Path,
+    cropped: bool,
+    faceless: list[Path] | None = None,
+    max_pixels: int = LimitsConfig.max_image_pixels,
 ) -> list[StoredFace]:
     """Face crops from the images of `folder`; one clear error for an unusable folder or file
-    (one over the pixel limit of hardware/image_files.py too).
+    (one of more than `max_pixels` too, found from its header before it is decoded).
 
     Images in which no face is found are left out and, if given, listed in `faceless`.
     """
@@ -98,7 +102,7 @@ def faces_from_dir(
     faces = []
     for path in files:
         try:
-            gray = read_image(path, cv2.IMREAD_GRAYSCALE)
+            gray = read_image(path, cv2.IMREAD_GRAYSCALE, max_pixels)
         except ImageFileError as err:  # one bad file refuses the folder: nobody half-enrolled
             raise FaceDBError(str(err)) from None
         if cropped:
@@ -121,7 +125,8 @@ def faces_from_dir(
 
 def _add(args: argparse.Namespace) -> int:
     faceless: list[Path] = []
-    faces = faces_from_dir(args.from_dir, args.cropped, faceless)
+    limit = load_config(args.config).limits.max_image_pixels
+    faces = faces_from_dir(args.from_dir, args.cropped, faceless, limit)
     with _db(args) as db:
         known = db.find(args.name)
         if known is not None and not args.merge:
@@ -245,8 +250,10 @@ def _import(args: argparse.Namespace) -> int:
         raise FaceDBError(f"{root}: no person folders in it")
     try:
         names = [_folder_name(f) for f in folders]
+        limit = load_config(args.config).limits.max_image_pixels
         people = [
-            (name, faces_from_dir(f, cropped=True)) for name, f in zip(names, folders, strict=True)
+            (name, faces_from_dir(f, cropped=True, max_pixels=limit))
+            for name, f in zip(names, folders, strict=True)
         ]
     except FaceDBError as err:
         raise FaceDBError(f"{err}; nothing imported") from None

@@ -195,6 +195,31 @@ def test_people_add_refuses_a_folder_with_a_png_bomb_without_decoding_it(tmp_pat
     assert {p.name: sha(p) for p in photos.iterdir()} == hashes
 
 
+def test_the_pixel_limit_is_the_configured_one(tmp_path, capsys):
+    """limits.max_image_pixels: a 2000x1000 photo passes the default and is refused by a
+    limit of 1.5 megapixels, for people add and for an image-folder camera built from it."""
+    from app.config import load_config
+    from app.devices import build
+
+    photos, data = tmp_path / "photos", tmp_path / "data"
+    photos.mkdir()
+    cv2.imwrite(str(photos / "0.png"), np.zeros((1000, 2000), np.uint8))
+    config = tmp_path / "eva.toml"
+    config.write_text(f'[limits]\nmax_image_pixels = 1500000\n[camera]\nsource = "{photos}"\n')
+    add = ["people", "add", "Anna", "--from-dir", photos, "--cropped", "--data-dir", data]
+    code, _, err = eva(capsys, *add, "--config", config)
+    assert code == 2
+    limit = "is more than the limit of 1500000 pixels"
+    assert err == f"eva: {photos / '0.png'}: 2000x1000 pixels {limit}\n"
+    assert not (data / FILE_NAME).exists() or database(data) == []
+    assert eva(capsys, *add)[0] == 0  # the default limit takes it
+    camera = build(load_config(config), simulated=False).robot.camera
+    cv2.imwrite(str(photos / "1.png"), np.full((48, 64, 3), 7, np.uint8))
+    camera.open()  # the photo is skipped, the small frame played
+    assert camera.read().image.shape == (48, 64, 3)
+    camera.close()
+
+
 def test_eval_faces_leaves_out_a_jpeg_bomb_and_scores_the_rest(tmp_path, capsys):
     rng = np.random.default_rng(1)
     for name in ("anna", "ben"):
