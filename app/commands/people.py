@@ -17,9 +17,12 @@ from app.paths import data_dir
 from facedb import FaceDB, FaceDBError, validate_name
 
 if TYPE_CHECKING:
+    import numpy as np
+
     from facedb.store import StoredFace
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".pgm", ".bmp", ".tif", ".tiff"}
+DETECT_SIDE = 1600  # longest side of a photo searched for a face
 
 
 def register(cli: Commands) -> None:
@@ -108,6 +111,7 @@ def faces_from_dir(
         if cropped:
             faces.append(StoredFace(cropper.normalise(gray), source=str(path)))
             continue
+        gray = _detection_size(gray)
         found = detector.detect(gray)
         if found:
             box = max(found, key=lambda d: d.box.area).box
@@ -121,6 +125,18 @@ def faces_from_dir(
             "(if they are face crops already, add --cropped)"
         )
     return faces
+
+
+def _detection_size(gray: np.ndarray) -> np.ndarray:
+    """A photo scaled down to at most DETECT_SIDE pixels a side: the face detector needs
+    about 50 bytes a pixel, so a 36-megapixel photo would take 1.8 GB, and a face crop
+    (100 x 100) needs no more."""
+    import cv2
+
+    scale = DETECT_SIDE / max(gray.shape)
+    if scale >= 1:
+        return gray
+    return cv2.resize(gray, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)
 
 
 def _add(args: argparse.Namespace) -> int:

@@ -583,3 +583,23 @@ def test_an_empty_cloud_is_read_and_then_said_to_hold_nothing(tmp_path, capsys):
     path.write_text(PCD.replace("WIDTH 3", "WIDTH 0").replace("POINTS 3", "POINTS 0"))
     code, _, err = eva(capsys, "objects", "segment", path)
     assert (code, err) == (2, "eva: cloud has 0 measured points: nothing to segment\n")
+
+
+def test_people_add_finds_the_face_of_a_large_photo_in_a_fraction_of_its_memory(tmp_path):
+    """A 6000x6000 photo (36 megapixels, within the limit) used to take about 1.8 GB in the
+    face detector; it is scaled to 1600 pixels a side first, and its face still found."""
+    from hardware.sim.scenarios import astronaut_face
+
+    face = astronaut_face()
+    face = cv2.cvtColor(face, cv2.COLOR_BGR2GRAY) if face.ndim == 3 else face
+    photo = np.full((6000, 6000), 128, np.uint8)
+    photo[2000 : 2000 + 1800, 2500 : 2500 + 1800] = cv2.resize(face, (1800, 1800))
+    photos, data = tmp_path / "photos", tmp_path / "data"
+    photos.mkdir()
+    cv2.imwrite(str(photos / "big.png"), photo)
+    code, _, err, peak_mb = eva_process(
+        "people", "add", "Anna", "--from-dir", photos, "--data-dir", data
+    )
+    assert code == 0, err
+    assert [name for name, _ in database(data)] == ["Anna"]
+    assert peak_mb < 900, peak_mb  # the grey photo alone is 36 MB, its colour decode 108 MB
