@@ -41,6 +41,11 @@ def register(cli: Commands) -> None:
     pipeline.add_argument(
         "--speech-wav", metavar="FILE", help="the command to decode (default: espeak-ng's)"
     )
+    pipeline.add_argument(
+        "--ros",
+        action="store_true",
+        help="run again with the ROS 2 interface publishing, and another process receiving",
+    )
     add_common(pipeline)
     pipeline.set_defaults(handler=_bench_pipeline)
 
@@ -83,9 +88,20 @@ def _bench_pipeline(args: argparse.Namespace) -> int:
         except EngineError as error:
             print(f"eva: {error}", file=sys.stderr)
             return 2
+    if args.ros:
+        from app.ros import require_dds
+
+        require_dds()  # before the first run: without cyclonedds, say so at once
     figures = measure_pipeline(seconds=args.seconds)
+    if load is not None or args.ros:
+        figures = {"alone": figures}
     if load is not None:
-        figures = {"alone": figures, "with_speech": measure_pipeline(args.seconds, alongside=load)}
+        figures["with_speech"] = measure_pipeline(args.seconds, alongside=load)
+    if args.ros:
+        from app.ros.load import RosTraffic
+
+        # made after the run alone, which its idle interface and listener would share
+        figures["with_ros"] = measure_pipeline(args.seconds, alongside=RosTraffic())
     text = json.dumps(figures, indent=2, allow_nan=False)  # a NaN would be no JSON
     print(text)
     if args.json:
