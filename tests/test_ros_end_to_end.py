@@ -26,7 +26,7 @@ from cyclonedds.sub import DataReader  # noqa: E402
 from cyclonedds.topic import Topic  # noqa: E402
 
 from app.ros import messages as m  # noqa: E402
-from app.ros.node import ros_qos  # noqa: E402
+from app.ros.network import ros_qos  # noqa: E402
 
 CONFIG = '[speaker]\nkind = "transcript"\n[objects]\ndepth = "none"\n[ros]\ncamera = "raw"\n'
 

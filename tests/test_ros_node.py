@@ -23,7 +23,8 @@ from cyclonedds.topic import Topic  # noqa: E402
 
 from app.config import RosConfig  # noqa: E402
 from app.ros import messages as m  # noqa: E402
-from app.ros.node import RosBoard, RosInterface, ros_qos  # noqa: E402
+from app.ros.network import ros_qos  # noqa: E402
+from app.ros.node import RosBoard, RosInterface  # noqa: E402
 from hardware.protocols import Frame, HeadPose  # noqa: E402
 from hardware.sim.head import SimulatedHead  # noqa: E402
 

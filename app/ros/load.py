@@ -20,48 +20,52 @@ import time
 import numpy as np
 
 FPS = 30.0
-DISCOVERY_S = 2.0  # the listener's participant finds Eva's before the measurement counts
+STARTUP_S = 4.0  # for the listener to start and find Eva before the measurement
 
 
 class RosTraffic:
-    """Feeds a RosInterface like a 30 Hz session until told to stop; the figures."""
+    """Feeds a RosInterface like a 30 Hz session until told to stop; the figures.
+
+    The interface, the listening process and the frame are made here, before the
+    measurement, as a session has them before it follows anyone."""
 
     def __init__(self, settings=None):
         from app.config import RosConfig
+        from app.ros.network import use_loopback_unless_configured
+        from app.ros.node import RosBoard, RosInterface
 
-        self.settings = settings or RosConfig(domain_id=random.randint(100, 200))
+        use_loopback_unless_configured()  # the listener inherits it
+        settings = settings or RosConfig(domain_id=random.randint(100, 200))
+        self.board = RosBoard()
+        self.ros = RosInterface(settings, self.board).start()
+        self.listener = subprocess.Popen(
+            [sys.executable, "-m", "app.ros.load", str(self.ros.domain), "86400"],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        self.image, self.step = _room_frame()
+        time.sleep(STARTUP_S)
 
     def __call__(self, stop: threading.Event) -> dict:
         from dataclasses import replace
 
-        from app.ros.network import use_loopback_unless_configured
-        from app.ros.node import RosBoard, RosInterface
         from hardware.protocols import Frame, HeadPose
 
-        use_loopback_unless_configured()  # the listener inherits it
-        board = RosBoard()
-        ros = RosInterface(self.settings, board).start()
-        listener = subprocess.Popen(
-            [sys.executable, "-m", "app.ros.load", str(ros.domain), "86400"],
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        image, step = _room_frame()
         index, next_t, started = 0, time.monotonic(), time.monotonic()
         while not stop.is_set():
             t = index / FPS
             pose = HeadPose(10.0 * np.sin(t), 0.0)
-            board.frame(Frame(t, image, index), "follow_face", pose)
-            board.step(replace(step, frame_index=index, t=t, pose=pose))
+            self.board.frame(Frame(t, self.image, index), "follow_face", pose)
+            self.board.step(replace(self.step, frame_index=index, t=t, pose=pose))
             index += 1
             next_t += 1.0 / FPS
             stop.wait(max(next_t - time.monotonic(), 0.0))
         seconds = time.monotonic() - started
-        ros.stop()
-        listener.terminate()
-        out, _ = listener.communicate(timeout=10)
+        self.ros.stop()
+        self.listener.terminate()
+        out, _ = self.listener.communicate(timeout=10)
         figures = json.loads(out) if out.strip() else {}
-        figures["ros_messages_sent"] = dict(ros.counts)
+        figures["ros_messages_sent"] = dict(self.ros.counts)
         figures["ros_seconds"] = round(seconds, 1)
         return figures
 
@@ -98,17 +102,16 @@ def listen(domain: int, seconds: float) -> dict:
     from cyclonedds.topic import Topic
 
     from app.ros import messages as m
-    from app.ros.node import ros_qos
+    from app.ros.network import ros_qos
 
     stopped = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stopped.set())
-    first = time.monotonic()
     latencies: list[float] = []
 
     def arrived(reader) -> None:
         now = time.time()
         for sample in reader.take(N=100):
-            if isinstance(sample, m.JointState) and time.monotonic() - first > DISCOVERY_S:
+            if isinstance(sample, m.JointState):
                 sent = sample.header.stamp.sec + sample.header.stamp.nanosec * 1e-9
                 latencies.append(1000.0 * (now - sent))
 

@@ -71,3 +71,15 @@ def ros_topic(namespace: str, name: str) -> str:
 def dds_topic(ros_name: str) -> str:
     """The DDS topic of a ROS 2 topic: `/eva/state` -> `rt/eva/state`."""
     return "rt" + ros_name
+
+
+def ros_qos():
+    """ROS 2's default QoS profile: reliable, keep last 10, volatile."""
+    from cyclonedds.core import Policy, Qos
+    from cyclonedds.util import duration
+
+    return Qos(
+        Policy.Reliability.Reliable(duration(milliseconds=100)),
+        Policy.History.KeepLast(10),
+        Policy.Durability.Volatile,
+    )

@@ -21,7 +21,7 @@ import time
 import cv2
 
 from app.ros import RosError, require_dds
-from app.ros.network import dds_topic, domain_id, use_loopback_unless_configured
+from app.ros.network import dds_topic, domain_id, ros_qos, use_loopback_unless_configured
 from app.ros.topics import (
     CAMERA_FRAME,
     JOINTS,
@@ -87,18 +87,6 @@ class RosBoard(StatusBoard):
                 items.append(self._heard_new.get_nowait())
             except queue.Empty:
                 return items
-
-
-def ros_qos():
-    """ROS 2's default QoS profile: reliable, keep last 10, volatile."""
-    from cyclonedds.core import Policy, Qos
-    from cyclonedds.util import duration
-
-    return Qos(
-        Policy.Reliability.Reliable(duration(milliseconds=100)),
-        Policy.History.KeepLast(10),
-        Policy.Durability.Volatile,
-    )
 
 
 class RosInterface:
