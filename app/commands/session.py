@@ -4,17 +4,21 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common
+from app.cli_args import decimal
 
 if TYPE_CHECKING:
     from app.config import Config
     from app.runner import RunOptions
+
+# speech.command_file's MAX_SESSION_S, written out so that building the parser imports no
+# speech package; tests/bad_input/test_command_input.py checks they agree.
+LONGEST_SESSION_S = 24 * 3600.0
 
 
 def register(cli: Commands) -> None:
@@ -45,7 +49,7 @@ def register(cli: Commands) -> None:
     run.add_argument("--record", metavar="DIR", help="record frames, poses and commands")
     run.add_argument(
         "--max-s",
-        type=_seconds,
+        type=decimal(0.1, LONGEST_SESSION_S),
         metavar="S",
         help="say goodbye after S seconds of session time at the latest",
     )
@@ -85,17 +89,6 @@ def _session_flags(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--ros", action="store_true", help="be a ROS 2 peer: topics under ros.namespace (/eva)"
     )
-
-
-def _seconds(text: str) -> float:
-    """A positive, finite number of seconds, or argparse's usage error (exit 2)."""
-    try:
-        seconds = float(text)
-    except ValueError:
-        seconds = math.nan
-    if not (math.isfinite(seconds) and seconds > 0):
-        raise argparse.ArgumentTypeError(f"expected a positive number of seconds, got {text!r}")
-    return seconds
 
 
 def config_of(args: argparse.Namespace) -> Config:

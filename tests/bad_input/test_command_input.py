@@ -13,9 +13,10 @@ import threading
 
 import pytest
 
+from app.commands.session import LONGEST_SESSION_S
 from app.report import FollowMeter
 from app.schedule import CommandSchedule, TypedCommands
-from speech.command_file import TimedCommand, iter_commands
+from speech.command_file import MAX_SESSION_S, TimedCommand, iter_commands
 
 GUARD_S = 300  # a first run in a test run also trains the built-in object model
 
@@ -82,13 +83,25 @@ def test_a_time_stamp_beyond_max_s_is_skipped(tmp_path, transcript):
     assert written["follow"]["mean_error_px"] is None
 
 
-@pytest.mark.parametrize("max_s", ["nan", "inf", "0", "-3", "soon"])
-def test_max_s_must_be_a_positive_number_of_seconds(max_s):
+@pytest.mark.parametrize(
+    "max_s, why",
+    [
+        ("nan", "nan is not a number from 0.1 to 86400"),
+        ("0", "0 is not a number from 0.1 to 86400"),
+        ("90000", "90000 is not a number from 0.1 to 86400"),
+        ("soon", "'soon' is not a number"),
+    ],
+)
+def test_max_s_is_a_number_of_seconds_up_to_the_longest_session(max_s, why):
     result = subprocess.run(
         eva("run", "--sim", "--max-s", max_s), capture_output=True, text=True, timeout=60
     )
     assert result.returncode == 2
-    assert f"--max-s: expected a positive number of seconds, got '{max_s}'" in result.stderr
+    assert f"argument --max-s: {why}" in result.stderr
+
+
+def test_the_parser_knows_the_longest_session():
+    assert LONGEST_SESSION_S == MAX_SESSION_S
 
 
 def test_a_session_waiting_long_for_its_next_command_says_so(tmp_path, transcript):
