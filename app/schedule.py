@@ -133,7 +133,8 @@ class TypedCommands(LiveCommands):
     to come waits for it. A session's loop takes one command a round (a frame). At most
     MAX_QUEUED commands wait; meanwhile the reader stops reading, so a flood
     (`yes "follow me" | eva run ...`) waits in the pipe, its producer held back, instead
-    of growing in memory. Skipped lines are told with their number.
+    of growing in memory. Skipped lines are told with their number. A simulated session
+    fed this way keeps to the wall clock (app/runner.py), so "when read" is a session time.
     """
 
     def __init__(self, items: Iterator[TimedCommand | CommandFileProblem], tell: Tell):
