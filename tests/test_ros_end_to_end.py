@@ -156,3 +156,28 @@ def test_without_cyclonedds_ros_names_the_extra(tmp_path):
     assert result.returncode == 2
     assert "cyclonedds is not installed (pip install 'eva-robot-head[ros]')" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("setting", "said"),
+    [
+        (
+            '[ros]\nnamespace = "/2eva"\n',
+            "ros.namespace = '/2eva': each part must start with a letter",
+        ),
+        ("[ros]\ncamera_hz = 0\n", "ros.camera_hz = 0.0: must lie in (0, 30]"),
+    ],
+)
+def test_a_bad_ros_setting_is_named_and_eva_does_not_start(tmp_path, setting, said):
+    (tmp_path / "eva.toml").write_text('[speaker]\nkind = "transcript"\n' + setting)
+    args = ["run", "--sim", "--ros", "--config", str(tmp_path / "eva.toml"), "--commands", "-"]
+    result = subprocess.run(
+        [sys.executable, "-m", "app.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        stdin=subprocess.DEVNULL,
+    )
+    assert result.returncode == 2
+    assert said in result.stderr
+    assert "Traceback" not in result.stderr
