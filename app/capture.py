@@ -30,8 +30,8 @@ class PipelineStats:
     frames_in: int
     frames_tracked: int
     tracked_fraction: float
-    latency_ms_p50: float
-    latency_ms_p95: float
+    latency_ms_p50: float | None  # None: no frame was tracked, so no latency was measured
+    latency_ms_p95: float | None
     cpu_percent: float  # of one core; up to 100 x cores
 
     def as_dict(self) -> dict:
@@ -72,13 +72,15 @@ class PipelineMeter:
         with self._lock:
             wall = time.monotonic() - self._wall0
             cpu = time.process_time() - self._cpu0
-            latency = np.asarray(self._latency_ms) if self._latency_ms else np.asarray([np.nan])
+            p50 = p95 = None
+            if self._latency_ms:
+                p50, p95 = (float(p) for p in np.percentile(self._latency_ms, [50, 95]))
             return PipelineStats(
                 frames_in=self.frames_in,
                 frames_tracked=self.frames_tracked,
                 tracked_fraction=self.frames_tracked / max(self.frames_in, 1),
-                latency_ms_p50=float(np.percentile(latency, 50)),
-                latency_ms_p95=float(np.percentile(latency, 95)),
+                latency_ms_p50=p50,
+                latency_ms_p95=p95,
                 cpu_percent=100.0 * cpu / max(wall, 1e-9),
             )
 

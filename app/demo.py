@@ -96,9 +96,11 @@ def run_demo(config: Config, options: RunOptions, spoken: bool = True) -> int:
         code, report = run_session(config, options, schedule=schedule)
         schedule = schedule.result()
     follow = report.get("follow", {})
+    centred = follow.get("centred_fraction")  # None: no following frame had the face in reach
+    centred = "-" if centred is None else f"{centred:.1%}"
     print(
         f"demo: {' -> '.join(report['states'])}\n"
-        f"demo: face centred in {follow.get('centred_fraction', 0):.1%} of the following frames "
+        f"demo: face centred in {centred} of the following frames "
         f"in reach, reacquired: {follow.get('reacquired')}, stop took {report['preempt_ms']} ms, "
         f"{report.get('sim_s')} s simulated in {report['wall_s']} s",
         file=sys.stderr,

@@ -46,9 +46,10 @@ def demo_figures(seeds: int) -> None:
                 demo_schedule(),
             )
             s = session.meter.summary()
-            results[label] = s["centred_fraction"]
+            results[label] = s["centred_fraction"] or 0.0  # None: the face was never in reach
+            error = "-" if s["mean_error_px"] is None else f"{s['mean_error_px']:.1f}"
             print(
-                f"{seed:>4} {label:>8} {s['centred_fraction']:>8.3f} {s['mean_error_px']:>9.1f}"
+                f"{seed:>4} {label:>8} {results[label]:>8.3f} {error:>9}"
                 f" {s['reacquired']!s:>6} {wall:>7.1f}"
             )
             if label == "eva":

@@ -255,3 +255,18 @@ def test_a_follow_meter_that_saw_no_face_in_reach_gives_null_not_zero():
     meter.add(0.2, (320.0, 240.0), True, True)
     assert meter.summary()["centred_fraction"] == 1.0
     assert meter.summary()["mean_error_px"] == 0.0
+
+
+def test_a_pipeline_run_that_tracked_no_frame_has_null_latency_and_strict_json():
+    """`eva bench pipeline --seconds 0.03` tracks no frame: its latency was NaN, which the
+    strict dump refused with exit 2; it is null, and one tracked frame gives a number."""
+    from app.capture import PipelineMeter
+    from hardware.protocols import Frame
+
+    meter = PipelineMeter()
+    meter.frame_in(Frame(t=0.0, image=None, index=0))
+    figures = meter.stats().as_dict()
+    assert figures["latency_ms_p50"] is None and figures["latency_ms_p95"] is None
+    assert strict_json(json.dumps(figures, allow_nan=False))["frames_in"] == 1
+    meter.tracked(0)
+    assert meter.stats().latency_ms_p95 >= 0.0
