@@ -166,3 +166,18 @@ def test_evas_in_two_namespaces_do_not_warn(peer, capsys):
     time.sleep(3.0)  # three rounds of the check
     second.stop()
     assert "another participant" not in capsys.readouterr().err
+
+
+def test_a_peer_writing_the_command_topic_with_another_type_is_named(peer, capsys):
+    board, robot, ros, participant = peer
+    foreign = writer(participant, "rt/test_eva/command", m.JointState)
+    foreign.write(m.JointState(m.header(0.0), ["pan"], [0.1], [], []))
+    deadline, said = time.monotonic() + 10, ""
+    while "will not see it" not in said and time.monotonic() < deadline:
+        time.sleep(0.1)
+        said += capsys.readouterr().err
+    assert (
+        "a peer writes /test_eva/command as sensor_msgs::msg::dds_::JointState_; "
+        "Eva uses std_msgs/msg/String there"
+    ) in said
+    assert list(board.due(0.0)) == []  # nothing of it reached the session

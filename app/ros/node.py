@@ -300,7 +300,7 @@ class RosInterface:
     def _warn_once(self, key: str, message: str) -> None:
         if key not in self._warned:
             self._warned.add(key)
-            log.warning("%s", message)
+            log.debug("%s", message)  # said on stderr below, once
             print(f"eva: {message[len('ros: ') :]}", file=sys.stderr, flush=True)
 
     # -- receiving (in Cyclone's listener thread) -------------------------------------
