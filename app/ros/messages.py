@@ -6,9 +6,9 @@ is understood by every ROS 2 node. The layouts are those of Humble (and later: t
 messages have not changed since). tests/test_ros_messages.py checks every type's CDR
 bytes against rosbags' own serialiser of the ROS 2 definition.
 
-`bytes` stands for `uint8[]`: on the wire both are a length and the octets, and
-cyclonedds writes `bytes` in one copy instead of element by element (a JPEG frame:
-0.05 ms, not 2-5 ms).
+`uint8[]` is `sequence[uint8]`, as ROS 2's IDL has it (cyclonedds' faster `bytes` is
+an octet sequence it cannot describe to XTypes peers); a 36 KB JPEG takes 0.7-5 ms to
+serialise, so the camera topic is rate-limited (`ros.camera_hz`).
 
 Importing this module imports cyclonedds; `app.ros.require_dds` says what to install.
 """
@@ -53,7 +53,7 @@ class JointState(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
 class CompressedImage(IdlStruct, typename="sensor_msgs::msg::dds_::CompressedImage_"):
     header: Header
     format: str
-    data: bytes
+    data: t.sequence[t.uint8]
 
 
 @dataclass
