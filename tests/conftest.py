@@ -25,3 +25,18 @@ def data_dir_with_models(tmp_path, _private_data_dir):
     if (_private_data_dir / "objects").is_dir():
         shutil.copytree(_private_data_dir / "objects", data / "objects")
     return data
+
+
+@pytest.fixture(scope="session")
+def mesh_dir(tmp_path_factory):
+    """Meshes of two classes, two instances each, one folder per class (as `objects train`
+    reads them): small enough that a model trains in seconds."""
+    from perception.procedural_objects import make_object
+    from tests.test_pointcloud import write_obj
+
+    root = tmp_path_factory.mktemp("meshes")
+    for kind in ("ball", "box"):
+        (root / kind).mkdir()
+        for instance in (0, 1):
+            write_obj(make_object(kind, instance), root / kind / f"{kind}{instance}.obj")
+    return root

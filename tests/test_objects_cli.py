@@ -74,16 +74,6 @@ def test_eval_segmentation_scores_labelled_clouds(tmp_path, capsys):
 
 
 @pytest.fixture(scope="module")
-def mesh_dir(tmp_path_factory):
-    root = tmp_path_factory.mktemp("meshes")
-    for kind in ("ball", "box"):
-        (root / kind).mkdir()
-        for instance in (0, 1):
-            write_obj(make_object(kind, instance), root / kind / f"{kind}{instance}.obj")
-    return root
-
-
-@pytest.fixture(scope="module")
 def trained(mesh_dir, tmp_path_factory):
     folder = tmp_path_factory.mktemp("model")
     model = folder / "m.skops"

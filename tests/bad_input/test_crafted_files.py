@@ -8,7 +8,6 @@ import importlib.util
 import json
 import os
 import shutil
-import sqlite3
 import struct
 import subprocess
 import sys
@@ -19,6 +18,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from stored import database
 
 from app.cli import main
 from facedb.store import FILE_NAME
@@ -47,18 +47,6 @@ def eva_process(*args):
 
 def sha(path):
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def database(data):
-    """Every person and stored crop, after an integrity check of the file."""
-    raw = sqlite3.connect(Path(data) / FILE_NAME)
-    try:
-        assert raw.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-        return raw.execute(
-            "SELECT p.name, f.png FROM people p JOIN faces f ON f.person_id = p.id ORDER BY f.id"
-        ).fetchall()
-    finally:
-        raw.close()
 
 
 # -- images: the size is read from the header and checked before anything is decoded -----

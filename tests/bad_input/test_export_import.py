@@ -6,7 +6,6 @@ import json
 import os
 import resource
 import signal
-import sqlite3
 import stat
 import subprocess
 import sys
@@ -15,10 +14,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from stored import database
 
 from app.cli import main
 from facedb import FaceDB
-from facedb.store import FILE_NAME, StoredFace
+from facedb.store import StoredFace
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -54,18 +54,6 @@ def tree(folder):
         else:
             entries[key] = hashlib.sha256(path.read_bytes()).hexdigest()
     return entries
-
-
-def database(data):
-    """The people and every stored crop, after an integrity check of the file."""
-    raw = sqlite3.connect(Path(data) / FILE_NAME)
-    try:
-        assert raw.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-        return raw.execute(
-            "SELECT p.name, f.png FROM people p JOIN faces f ON f.person_id = p.id ORDER BY f.id"
-        ).fetchall()
-    finally:
-        raw.close()
 
 
 def people(capsys, data):

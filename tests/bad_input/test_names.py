@@ -9,6 +9,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from stored import image_counts
 
 from app.cli import main
 from facedb import FaceDB, FaceDBError, validate_name
@@ -39,19 +40,6 @@ def crop_folder(folder, n=2, seed=0):
     for k, face in enumerate(crops(n, seed)):
         cv2.imwrite(str(folder / f"{k}.png"), face.image)
     return folder
-
-
-def state(data):
-    """Everyone stored and their image count, after an integrity check of the file."""
-    raw = sqlite3.connect(Path(data) / FILE_NAME)
-    try:
-        assert raw.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
-        return raw.execute(
-            "SELECT p.name, COUNT(f.id) FROM people p LEFT JOIN faces f ON f.person_id = p.id "
-            "GROUP BY p.id ORDER BY p.id"
-        ).fetchall()
-    finally:
-        raw.close()
 
 
 @pytest.fixture
@@ -112,7 +100,7 @@ def test_one_writing_system_is_no_mix(name):
 
 
 def test_a_name_looking_like_a_known_one_is_refused_and_nothing_changes(anna):
-    before = state(anna)
+    before = image_counts(anna)
     with FaceDB(anna) as db:
         with pytest.raises(FaceDBError) as err:
             db.add(LOOKALIKE, crops(2, 5))
@@ -125,7 +113,7 @@ def test_a_name_looking_like_a_known_one_is_refused_and_nothing_changes(anna):
             db.add_many([("Carl", crops(2, 6)), (LOOKALIKE, crops(2, 7))])
         with pytest.raises(FaceDBError, match="already known"):
             db.add("\uff21nna", crops(2, 8))  # full-width Ａ: NFKC makes it Anna
-    assert state(anna) == before
+    assert image_counts(anna) == before
 
 
 def test_a_whole_script_name_that_does_not_look_like_a_known_one_is_accepted(anna):
@@ -151,7 +139,7 @@ def test_renaming_a_person_to_their_own_name_in_other_case_is_allowed(anna):
 
 
 def test_people_add_and_rename_refuse_with_exit_2_and_lose_nothing(anna, tmp_path, capsys):
-    before = state(anna)
+    before = image_counts(anna)
     folder = crop_folder(tmp_path / "photos")
     code, out, err = eva(
         capsys, "people", "add", LOOKALIKE, "--from-dir", folder, "--cropped", "--data-dir", anna
@@ -164,17 +152,17 @@ def test_people_add_and_rename_refuse_with_exit_2_and_lose_nothing(anna, tmp_pat
     assert code == 2 and f"name {MIXED!r} mixes Cyrillic and Latin letters" in err
     code, out, err = eva(capsys, "people", "rename", "Bob", LOOKALIKE, "--data-dir", anna)
     assert code == 2 and "looks like 'Anna'" in err and "Traceback" not in err
-    assert state(anna) == before
+    assert image_counts(anna) == before
 
 
 def test_people_import_of_a_lookalike_imports_nobody(anna, tmp_path, capsys):
-    before = state(anna)
+    before = image_counts(anna)
     root = tmp_path / "import"
     crop_folder(root / "Carl")
     crop_folder(root / LOOKALIKE, seed=1)
     code, _, err = eva(capsys, "people", "import", root, "--data-dir", anna)
     assert code == 2 and "looks like 'Anna'" in err and "nothing imported" in err
-    assert state(anna) == before
+    assert image_counts(anna) == before
 
 
 # -- speech and typed commands -------------------------------------------------------------
@@ -201,7 +189,7 @@ def test_learn_person_with_a_lookalike_name_is_refused_before_collecting(
     said = robot.speaker.transcript[-1]
     assert said.startswith("I cannot take that name:")
     assert "looks like 'Anna', who is already known" in said
-    assert state(tmp_path / "data") == [("Anna", 3)]
+    assert image_counts(tmp_path / "data") == [("Anna", 3)]
     say(chart, "hello")  # the session goes on
     assert robot.speaker.transcript[-1] == "Hello, I am Eva."
 
@@ -259,4 +247,4 @@ def test_people_an_older_eva_stored_under_names_now_refused_still_work(tmp_path,
     assert code == 0, err
     code, _, err = eva(capsys, "people", "remove", "bob", "--data-dir", data)
     assert code == 0, err
-    assert state(data) == [("Anna", 3), ("Anja", 3)]
+    assert image_counts(data) == [("Anna", 3), ("Anja", 3)]

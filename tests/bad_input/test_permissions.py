@@ -16,8 +16,6 @@ from eva_cli import run_eva
 
 from app.cli import main
 from app.paths import data_dir, write_private
-from perception.procedural_objects import make_object
-from tests.test_pointcloud import write_obj
 
 
 @pytest.fixture
@@ -49,18 +47,8 @@ def assert_private(root):
     return found
 
 
-@pytest.fixture(scope="module")
-def meshes(tmp_path_factory):
-    root = tmp_path_factory.mktemp("meshes")
-    for kind in ("ball", "box"):
-        (root / kind).mkdir()
-        for instance in (0, 1):
-            write_obj(make_object(kind, instance), root / kind / f"{kind}{instance}.obj")
-    return root
-
-
-def train(meshes, data):
-    argv = ["objects", "train", meshes, "--views", "4", "--stretch", "1", "--data-dir", data]
+def train(mesh_dir, data):
+    argv = ["objects", "train", mesh_dir, "--views", "4", "--stretch", "1", "--data-dir", data]
     assert main([str(a) for a in argv]) == 0
 
 
@@ -73,10 +61,10 @@ def crop_folder(folder, n=3):
 
 
 def test_objects_train_and_people_commands_leave_only_private_files(
-    meshes, tmp_path, open_umask, capsys
+    mesh_dir, tmp_path, open_umask, capsys
 ):
     data = tmp_path / "data"
-    train(meshes, data)
+    train(mesh_dir, data)
     photos = crop_folder(tmp_path / "photos")
     for argv in (
         ["people", "add", "Anna", "--from-dir", photos, "--cropped"],
@@ -88,9 +76,9 @@ def test_objects_train_and_people_commands_leave_only_private_files(
     assert {"objects", "objects/model.skops", "faces.sqlite3"} <= set(found)
 
 
-def test_a_short_session_leaves_only_private_files(meshes, tmp_path, open_umask):
+def test_a_short_session_leaves_only_private_files(mesh_dir, tmp_path, open_umask):
     data = tmp_path / "data"
-    train(meshes, data)  # the session's model, so it does not train the built-in one
+    train(mesh_dir, data)  # the session's model, so it does not train the built-in one
     config = tmp_path / "eva.toml"
     config.write_text('[speaker]\nkind = "transcript"\n[faces]\nimages_per_person = 3\n')
     commands = tmp_path / "commands.txt"
@@ -110,9 +98,9 @@ def test_a_short_session_leaves_only_private_files(meshes, tmp_path, open_umask)
     assert any(name.startswith("depth/") for name in kept)
 
 
-def test_folders_and_models_an_older_eva_left_open_are_tightened(meshes, tmp_path):
+def test_folders_and_models_an_older_eva_left_open_are_tightened(mesh_dir, tmp_path):
     data = tmp_path / "data"
-    train(meshes, data)
+    train(mesh_dir, data)
     for path, mode in ((data, 0o755), (data / "objects", 0o755)):
         path.chmod(mode)
     (data / "objects" / "model.skops").chmod(0o644)
@@ -124,9 +112,9 @@ def test_folders_and_models_an_older_eva_left_open_are_tightened(meshes, tmp_pat
     assert_private(data)
 
 
-def test_a_model_save_never_writes_through_a_planted_link(meshes, tmp_path):
+def test_a_model_save_never_writes_through_a_planted_link(mesh_dir, tmp_path):
     data = tmp_path / "data"
-    train(meshes, data)
+    train(mesh_dir, data)
     model = data / "objects" / "model.skops"
     victim = tmp_path / "victim.txt"
     victim.write_text("not Eva's")
@@ -137,11 +125,11 @@ def test_a_model_save_never_writes_through_a_planted_link(meshes, tmp_path):
     assert not (data / "objects" / "model.skops.partial").exists()
 
 
-def test_eval_objects_keeps_its_views_in_the_users_cache_not_in_shared_tmp(meshes, tmp_path):
+def test_eval_objects_keeps_its_views_in_the_users_cache_not_in_shared_tmp(mesh_dir, tmp_path):
     # a fixed folder in /tmp could be made beforehand by another account, which would then
     # read the descriptors or plant its own under the keys Eva looks up
     env = {**os.environ, "XDG_CACHE_HOME": str(tmp_path / "cache")}
-    argv = ["eval", "objects", "--meshes", meshes, "--views", "2", "--stretch", "1"]
+    argv = ["eval", "objects", "--meshes", mesh_dir, "--views", "2", "--stretch", "1"]
     result = subprocess.run(
         [sys.executable, "-m", "app.cli", *map(str, argv), "--split", "instances"],
         capture_output=True,
