@@ -5,15 +5,28 @@ reads a StatusBoard and never touches devices, files or the database; the one
 thing it writes is a typed command, which goes through the same line checks as
 a command file and then the command language, like a spoken one.
 
-Security: it binds to 127.0.0.1 unless told otherwise. A non-loopback bind needs
-a token on every request (generated when none is given), because the page shows
-live video of people and their names; without it the answer is 401. On loopback
-it refuses foreign Host headers (DNS rebinding) and cross-site command posts.
+Security: the page shows live video of people, their names and faces, and takes
+commands, so it is for the one who started Eva, loopback included (any local account
+can reach 127.0.0.1). Every request needs the token (Jupyter's convention): generated
+at start unless dashboard.token gives one (16 or more URL-safe characters), printed
+in the URL `eva: dashboard at ...?token=...`. Opening that URL sets an HttpOnly,
+SameSite=Strict cookie and redirects to the bare address; other clients send
+`Authorization: Bearer` or `?token=`. Without it the answer is 401. A cookie belongs
+to the host, not the port: the browser sends it to any other server on 127.0.0.1 it
+visits too, so another account's local server opened in that browser would see it.
+On loopback foreign Host headers (DNS rebinding) and cross-site command posts are
+refused. Every answer forbids framing, caching, sniffing and referrers, and the
+page's policy lets only its own script and style (by hash) and same-origin images
+and requests run. What is not HTTP (a garbage line, an over-long header, a TLS
+handshake) gets http.server's error answer (400, 414, 431, 505) or, for TLS, a closed
+connection, and one line in the log, never a traceback.
 """
 
 from __future__ import annotations
 
+import base64
 import errno
+import hashlib
 import hmac
 import ipaddress
 import json
@@ -22,6 +35,7 @@ import re
 import secrets
 import socket
 import socketserver
+import sys
 import threading
 import time
 from http import HTTPStatus
@@ -35,6 +49,8 @@ log = logging.getLogger(__name__)
 
 DEFAULT_HOST, DEFAULT_PORT = "127.0.0.1", 8080
 MIN_TOKEN_CHARS = 16
+TOKEN_CHAR = re.compile(r"[A-Za-z0-9._~-]")  # what a URL and a cookie carry unchanged
+REQUEST_TIMEOUT_S = 10.0  # a client that sends or reads nothing cannot hold a thread for long
 STREAM_FPS = 15.0  # the view needs no more, and each frame costs an encode
 MAX_STREAMS = 4  # open views at once; more would only take threads from the robot
 BOUNDARY = "evaframe"
@@ -45,6 +61,22 @@ HIGHLIGHT = "#ffd54f"
 
 class DashboardError(OSError):
     """The dashboard cannot start (port in use, bad address or token); the message says why."""
+
+
+def check_token(token: str) -> None:
+    """Refuse a token that is short or would not travel unchanged in a URL and a cookie."""
+    what = "dashboard: the token (dashboard.token)"
+    if len(token) < MIN_TOKEN_CHARS:
+        raise DashboardError(
+            f"{what} must be at least {MIN_TOKEN_CHARS} characters; it has {len(token)}"
+        )
+    bad = next((c for c in token if not TOKEN_CHAR.fullmatch(c)), None)
+    if bad is not None:
+        held = "a space" if bad == " " else ("whitespace " if bad.isspace() else "") + repr(bad)
+        raise DashboardError(
+            f"{what} may hold only letters, digits and - _ . ~ (it goes into a URL and a "
+            f"cookie as it is); it holds {held}. Leave it empty to have one generated"
+        )
 
 
 def is_loopback(host: str) -> bool:
@@ -142,6 +174,7 @@ class Dashboard:
         self.host = host
         self.port = port
         self.token = token
+        self.loopback = True
         self.chart = chart or ChartImage()
         self.stream_fps = stream_fps
         self.stopping = threading.Event()
@@ -151,14 +184,13 @@ class Dashboard:
 
     def start(self) -> Dashboard:
         """Bind and serve in a background thread; DashboardError when it cannot."""
-        if self.token is not None and len(self.token) < MIN_TOKEN_CHARS:
-            raise DashboardError(
-                f"dashboard: the token must be at least {MIN_TOKEN_CHARS} characters"
-            )
+        if self.token is not None:
+            check_token(self.token)
         if not (isinstance(self.port, int) and 0 <= self.port <= 65535):
             raise DashboardError(f"dashboard: port {self.port!r} is not a port (0 to 65535)")
-        if not is_loopback(self.host) and self.token is None:
-            # Video of people leaves this machine only for those who hold the token.
+        self.loopback = is_loopback(self.host)
+        if self.token is None:
+            # Loopback too: every local account can reach 127.0.0.1.
             self.token = secrets.token_urlsafe(24)
         server_class = _Server6 if ":" in self.host else _Server
         try:
@@ -184,10 +216,14 @@ class Dashboard:
 
     @property
     def url(self) -> str:
-        """The page's address, with the token when one is needed (print it for the operator)."""
+        """The page's address with the token (print it for the operator: it logs a browser in)."""
         host = f"[{self.host}]" if ":" in self.host else self.host
-        url = f"http://{host}:{self.port}/"
-        return url + (f"?token={self.token}" if self.token else "")
+        return f"http://{host}:{self.port}/?token={self.token}"
+
+    @property
+    def cookie(self) -> str:
+        """The token cookie's name: one per port, so two Eva on one host keep their own."""
+        return f"eva_token_{self.port}"
 
     def stop(self) -> None:
         """Stop serving, end open streams and wait for every request thread."""
@@ -216,6 +252,18 @@ class _Server(ThreadingHTTPServer):
         socketserver.TCPServer.server_bind(self)
         self.server_name, self.server_port = str(self.server_address[0]), self.server_address[1]
 
+    def handle_error(self, request, client_address) -> None:
+        # socketserver prints a traceback per failed request on the operator's terminal.
+        err = sys.exc_info()[1]
+        gone = isinstance(err, (ConnectionError, TimeoutError))  # the client left: routine
+        log.log(
+            logging.DEBUG if gone else logging.WARNING,
+            "dashboard: a request from %s failed (%s: %s)",
+            client_address[0],
+            type(err).__name__,
+            _clip(str(err)),
+        )
+
 
 class _Server6(_Server):
     address_family = socket.AF_INET6
@@ -223,9 +271,26 @@ class _Server6(_Server):
 
 class _Handler(BaseHTTPRequestHandler):
     server: _Server
-    timeout = 10.0  # a client that stops reading cannot hold a thread for long
+    timeout = REQUEST_TIMEOUT_S
     server_version = "Eva"
     sys_version = ""
+    error_content_type = "text/plain; charset=utf-8"  # http.server's own refusals
+    error_message_format = "%(code)d %(message)s\n%(explain)s\n"
+
+    def handle(self) -> None:
+        try:
+            first = self.connection.recv(3, socket.MSG_PEEK)
+        except OSError as err:  # nothing sent within the timeout, or the client is gone
+            log.debug("dashboard: %s closed unheard (%s)", self.client_address[0], err)
+            return
+        if first[:1] == b"\x16":  # a TLS handshake record: it has no line to wait for
+            log.warning(
+                "dashboard: refused a TLS handshake from %s (the dashboard speaks http://, "
+                "not https://)",
+                self.client_address[0],
+            )
+            return
+        super().handle()
 
     # -- routing -----------------------------------------------------------------------
 
@@ -238,12 +303,16 @@ class _Handler(BaseHTTPRequestHandler):
     def _serve(self, method: str) -> None:
         dash = self.server.dashboard
         url = urlsplit(self.path)
+        log.debug("dashboard: %s %s", method, _clip(url.path))  # never the query: the token
         self.query = parse_qs(url.query)
         if not self._authorised(dash):
-            self._send_json({"error": "a valid token is required"}, HTTPStatus.UNAUTHORIZED)
+            self._unauthorised(url.path)
             return
-        if dash.token is None and not self._host_allowed(dash):
+        if dash.loopback and not self._host_allowed(dash):
             self._send_json({"error": "unexpected Host header"}, HTTPStatus.FORBIDDEN)
+            return
+        if (method, url.path) == ("GET", "/") and "token" in self.query:
+            self._log_in(dash)
             return
         routes = {
             ("GET", "/"): self._page,
@@ -284,13 +353,12 @@ class _Handler(BaseHTTPRequestHandler):
             cookie.load(self.headers.get("Cookie", ""))
         except Exception:  # a malformed cookie header is just no token
             return offered
-        if "eva_token" in cookie:
-            offered.append(cookie["eva_token"].value)
+        name = self.server.dashboard.cookie
+        if name in cookie:
+            offered.append(cookie[name].value)
         return offered
 
     def _authorised(self, dash: Dashboard) -> bool:
-        if dash.token is None:
-            return True
         expected = dash.token.encode()
         return any(hmac.compare_digest(t.encode(), expected) for t in self._offered_tokens())
 
@@ -303,13 +371,26 @@ class _Handler(BaseHTTPRequestHandler):
 
     # -- endpoints -----------------------------------------------------------------------
 
+    def _unauthorised(self, path: str) -> None:
+        words = (
+            "Eva's dashboard needs its token: open the address Eva printed on its terminal "
+            "at start (eva: dashboard at http://...?token=...)."
+        )
+        extra = {"WWW-Authenticate": 'Bearer realm="eva"'}
+        if path == "/":  # a person at a browser
+            self._send(words.encode() + b"\n", "text/plain; charset=utf-8", 401, extra)
+        else:
+            self._send(json.dumps({"error": words}).encode(), "application/json", 401, extra)
+
+    def _log_in(self, dash: Dashboard) -> None:
+        """The printed URL: its token becomes a cookie for the page's own requests (the <img>
+        stream among them), and the browser goes on to the bare address, out of its history."""
+        cookie = f"{dash.cookie}={dash.token}; HttpOnly; SameSite=Strict; Path=/"
+        extra = {"Set-Cookie": cookie, "Location": "/"}
+        self._send(b"", "text/plain", HTTPStatus.SEE_OTHER, extra)
+
     def _page(self) -> None:
-        dash = self.server.dashboard
-        extra = {}
-        if dash.token is not None:
-            # The page's own requests (the <img> stream among them) carry the token as a cookie.
-            extra["Set-Cookie"] = f"eva_token={dash.token}; HttpOnly; SameSite=Strict; Path=/"
-        self._send(PAGE.encode(), "text/html; charset=utf-8", extra=extra)
+        self._send(PAGE.encode(), "text/html; charset=utf-8")
 
     def _status(self) -> None:
         self._send_json(self.server.dashboard.board.snapshot().status_json())
@@ -353,7 +434,6 @@ class _Handler(BaseHTTPRequestHandler):
     def _send_frames(self, dash: Dashboard) -> None:
         self.send_response(HTTPStatus.OK)
         self.send_header("Content-Type", f"multipart/x-mixed-replace; boundary={BOUNDARY}")
-        self.send_header("Cache-Control", "no-store")
         self.end_headers()
         index, period, last = -1, 1.0 / dash.stream_fps, 0.0
         while not dash.stopping.is_set() and not dash.board.closed:
@@ -418,17 +498,40 @@ class _Handler(BaseHTTPRequestHandler):
         self.send_response(status)
         self.send_header("Content-Type", content_type)
         self.send_header("Content-Length", str(len(body)))
-        self.send_header("Cache-Control", "no-store")
-        self.send_header("X-Content-Type-Options", "nosniff")
-        self.send_header("Referrer-Policy", "no-referrer")
         for name, value in (extra or {}).items():
             self.send_header(name, value)
         self.end_headers()
         self.wfile.write(body)
 
-    def log_message(self, format: str, *args) -> None:
-        # Never the query string: it may hold the token.
-        log.debug("dashboard: %s %s", self.command, urlsplit(self.path).path)
+    def end_headers(self) -> None:
+        for name, value in SECURITY_HEADERS.items():  # every answer, http.server's own too
+            self.send_header(name, value)
+        super().end_headers()
+
+    def send_error(self, code: int, message: str | None = None, explain: str | None = None):
+        # http.server echoes the whole bad request line (up to 64 KB) as the reason phrase.
+        super().send_error(code, message and _clip(message), explain)
+
+    def log_error(self, format: str, *args) -> None:
+        # http.server's refusals (not HTTP, too long): one line each; an idle client is no error.
+        idle = any(isinstance(arg, TimeoutError) for arg in args)
+        log.log(
+            logging.DEBUG if idle else logging.WARNING,
+            "dashboard: refused a request from %s: %s",
+            self.client_address[0],
+            _clip(format % args),
+        )
+
+    def log_request(self, code="-", size="-") -> None:
+        pass  # _serve logs each request once, without its query
+
+
+def _clip(text: str, limit: int = 160) -> str:
+    """`text` for one log line: no token value, no control characters (a terminal obeys
+    them), at most `limit` characters."""
+    text = re.sub(r"token=[^&\s'\"]*", "token=...", text)
+    text = "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 PAGE = """<!doctype html>
@@ -551,3 +654,25 @@ $("command-form").addEventListener("submit", async ev => {
 poll();
 </script></body></html>
 """
+
+
+def _inline_hash(tag: str) -> str:
+    """The CSP source for the page's one inline <tag> element, by the hash of its text."""
+    text = PAGE.split(f"<{tag}>", 1)[1].split(f"</{tag}>", 1)[0]
+    return "'sha256-" + base64.b64encode(hashlib.sha256(text.encode()).digest()).decode() + "'"
+
+
+# Nothing from elsewhere: the page's own script and style (by hash, so no injected one
+# runs), images and requests to this server only, never inside a frame.
+CONTENT_SECURITY_POLICY = (
+    f"default-src 'none'; script-src {_inline_hash('script')}; "
+    f"style-src {_inline_hash('style')}; img-src 'self'; connect-src 'self'; "
+    "form-action 'self'; base-uri 'none'; frame-ancestors 'none'"
+)
+SECURITY_HEADERS = {
+    "Content-Security-Policy": CONTENT_SECURITY_POLICY,
+    "X-Frame-Options": "DENY",
+    "Referrer-Policy": "no-referrer",
+    "X-Content-Type-Options": "nosniff",
+    "Cache-Control": "no-store",  # frames, thumbnails and names stay out of any cache
+}

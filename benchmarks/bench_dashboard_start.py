@@ -3,9 +3,10 @@
     python benchmarks/bench_dashboard_start.py [--runs 5]
 
 Each run starts the real command on a fresh empty data directory (so the built-in object
-model has to be trained) and polls the real server on 127.0.0.1 until /frame.jpg answers
-with a JPEG and /chart.svg with the chart; the seconds are counted from the process's
-start. It prints them per run, their p50 and max, and how far the model's training had got
+model has to be trained) on a free port, reads the URL it prints (its token opens the
+dashboard) and polls the real server on 127.0.0.1 until /frame.jpg answers with a JPEG and
+/chart.svg with the chart; the seconds are counted from the process's start. It prints
+them per run, their p50 and max, and how far the model's training had got
 (it goes on in the background). Target (issue 15): within 3 s. Whether Python keeps its
 bytecode (PYTHONDONTWRITEBYTECODE unset, the default) is said: without it every start
 compiles Eva's sources again.
@@ -17,47 +18,56 @@ import argparse
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
 
 EVA = Path(sys.executable).with_name("eva")
 
 
-def free_port() -> int:
-    with socket.socket() as probe:
-        probe.bind(("127.0.0.1", 0))
-        return probe.getsockname()[1]
-
-
-def get(url: str) -> bytes:
-    with urllib.request.urlopen(url, timeout=2) as answer:
+def get(url: str, token: str) -> bytes:
+    request = urllib.request.Request(url, headers={"Authorization": f"Bearer {token}"})
+    with urllib.request.urlopen(request, timeout=2) as answer:
         return answer.read()
+
+
+def printed_url(process: subprocess.Popen) -> str:
+    """The URL `eva ... --dashboard` prints at start ("eva: dashboard at URL"); the rest of
+    its stderr is drained in a thread, so a full pipe never stalls Eva."""
+    for line in process.stderr:
+        if line.startswith("eva: dashboard at "):
+            threading.Thread(target=process.stderr.read, daemon=True).start()
+            return line.split(" at ", 1)[1].strip()
+    raise SystemExit("eva ended without printing its dashboard URL")
 
 
 def one_run(timeout_s: float = 60.0) -> tuple[float, dict]:
     """(seconds until camera and chart are served, the page's training job then)."""
     with tempfile.TemporaryDirectory(prefix="eva-bench-data-") as data:
-        port = free_port()
-        base = f"http://127.0.0.1:{port}"
         started = time.perf_counter()
         process = subprocess.Popen(
-            [str(EVA), "demo", "--dashboard", "--port", str(port), "--data-dir", data],
+            [str(EVA), "demo", "--dashboard", "--port", "0", "--data-dir", data],
             stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         try:
+            url = urlsplit(printed_url(process))
+            base, [token] = f"http://127.0.0.1:{url.port}", parse_qs(url.query)["token"]
             while time.perf_counter() - started < timeout_s:
                 try:
-                    page = json.loads(get(base + "/api/dashboard"))
-                    if page["frame_index"] >= 0 and get(base + "/frame.jpg")[:2] == b"\xff\xd8":
-                        if b"<svg" in get(base + "/chart.svg"):
+                    page = json.loads(get(base + "/api/dashboard", token))
+                    if page["frame_index"] >= 0 and get(base + "/frame.jpg", token)[:2] == (
+                        b"\xff\xd8"
+                    ):
+                        if b"<svg" in get(base + "/chart.svg", token):
                             seconds = time.perf_counter() - started
                             return seconds, (page["jobs"] or [{}])[0]
                 except OSError:

@@ -5,15 +5,16 @@ and `eva demo --dashboard` serves its camera and chart while the model still tra
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 import sys
 import threading
 import time
 import urllib.request
 from pathlib import Path
+from urllib.parse import parse_qs, urlsplit
 
 import pytest
+from test_dashboard import printed_url
 
 from app.config import Config, set_value
 from app.devices import build, session_language
@@ -102,8 +103,9 @@ def test_what_is_this_before_the_model_is_ready_says_so_and_after_it_answers(tmp
     assert any(line.startswith(("This is a", "I can't find")) for line in transcript)
 
 
-def _get(url: str) -> bytes:
-    with urllib.request.urlopen(url, timeout=2) as answer:
+def _get(url: str, token: str, data: bytes | None = None) -> bytes:
+    headers = {"Authorization": f"Bearer {token}", "Content-Type": "application/json"}
+    with urllib.request.urlopen(urllib.request.Request(url, data, headers), timeout=2) as answer:
         return answer.read()
 
 
@@ -112,22 +114,22 @@ def test_demo_dashboard_serves_camera_and_chart_while_the_model_still_trains(tmp
     view and the chart are served while the object model is still being trained."""
     data = tmp_path / "empty-data"
     data.mkdir()
-    port = 18000 + os.getpid() % 1000
     eva = Path(sys.executable).with_name("eva")
     started = time.monotonic()
     process = subprocess.Popen(
-        [str(eva), "demo", "--dashboard", "--port", str(port), "--data-dir", str(data)],
+        [str(eva), "demo", "--dashboard", "--port", "0", "--data-dir", str(data)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
     )
-    base = f"http://127.0.0.1:{port}"
     try:
+        url = urlsplit(printed_url(process))
+        base, [token] = f"http://127.0.0.1:{url.port}", parse_qs(url.query)["token"]
         alive = None
         while alive is None and time.monotonic() - started < 60 and process.poll() is None:
             try:
-                page = json.loads(_get(base + "/api/dashboard"))
-                frame = _get(base + "/frame.jpg") if page["frame_index"] >= 0 else b""
+                page = json.loads(_get(base + "/api/dashboard", token))
+                frame = _get(base + "/frame.jpg", token) if page["frame_index"] >= 0 else b""
             except OSError:
                 time.sleep(0.1)
                 continue
@@ -138,15 +140,10 @@ def test_demo_dashboard_serves_camera_and_chart_while_the_model_still_trains(tmp
         seconds, page = alive
         job = page["jobs"][0]
         assert job["name"] == "preparing the object model" and job["done"] < job["total"]
-        chart = _get(base + f"/chart.svg?state={page['status']['state']}").decode()
+        chart = _get(base + f"/chart.svg?state={page['status']['state']}", token).decode()
         assert "<svg" in chart and f"<title>{page['status']['state']}</title>" in chart
         print(f"camera and chart served {seconds:.1f} s after start, model at {job}")
-        request = urllib.request.Request(
-            base + "/api/command",
-            data=json.dumps({"text": "goodbye"}).encode(),
-            headers={"Content-Type": "application/json"},
-        )
-        urllib.request.urlopen(request, timeout=2).read()
+        _get(base + "/api/command", token, json.dumps({"text": "goodbye"}).encode())
         assert process.wait(30) == 0
     finally:
         if process.poll() is None:

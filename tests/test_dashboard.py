@@ -1,11 +1,14 @@
 """The dashboard over HTTP, fed by a real simulated session: status, stream, chart, commands,
-token, paths outside the page, a port in use, and no thread left behind."""
+token, paths outside the page, a port in use, and no thread left behind. Who may come in,
+and what is not HTTP, are tested in tests/bad_input/test_dashboard_access.py."""
 
 from __future__ import annotations
 
 import contextlib
 import io
 import json
+import queue
+import subprocess
 import threading
 import time
 import urllib.error
@@ -74,9 +77,42 @@ def get(url: str, headers: dict | None = None, data: bytes | None = None):
         return err.code, err.headers, err.read()
 
 
-def post_command(base: str, text, headers: dict | None = None):
+class Client:
+    """Requests to one dashboard on 127.0.0.1 with its token (a Bearer header)."""
+
+    def __init__(self, dash: Dashboard):
+        self.base = f"http://127.0.0.1:{dash.port}/"
+        self.auth = {"Authorization": f"Bearer {dash.token}"}
+
+    def get(self, path: str = "", headers: dict | None = None, data: bytes | None = None):
+        return get(self.base + path, {**self.auth, **(headers or {})}, data)
+
+    def open(self, path: str):
+        """The reply of `path` for reading as it streams."""
+        request = urllib.request.Request(self.base + path, headers=self.auth)
+        return urllib.request.urlopen(request, timeout=5)
+
+
+def post_command(client: Client, text, headers: dict | None = None):
     head = {"Content-Type": "application/json", **(headers or {})}
-    return get(base + "api/command", head, json.dumps({"text": text}).encode())
+    return client.get("api/command", head, json.dumps({"text": text}).encode())
+
+
+def printed_url(process: subprocess.Popen, timeout: float = 120.0) -> str:
+    """The URL an `eva ... --dashboard` child prints on its stderr (text mode); the rest of
+    its stderr is drained in a thread, so the child never blocks on a full pipe."""
+    found: queue.Queue = queue.Queue()
+
+    def read() -> None:
+        for line in process.stderr:
+            if line.startswith("eva: dashboard at "):
+                found.put(line.split(" at ", 1)[1].strip())
+        found.put(None)
+
+    threading.Thread(target=read, daemon=True).start()
+    url = found.get(timeout=timeout)
+    assert url, "the child ended without printing its dashboard URL"
+    return url
 
 
 def wait_for(predicate, timeout: float = 10.0, what: str = "the condition"):
@@ -89,16 +125,16 @@ def wait_for(predicate, timeout: float = 10.0, what: str = "the condition"):
     raise AssertionError(f"{what} did not come within {timeout} s")
 
 
-def status(base: str) -> dict:
-    code, _, body = get(base + "api/status")
+def status(client: Client) -> dict:
+    code, _, body = client.get("api/status")
     assert code == 200
     return json.loads(body)
 
 
-def read_parts(url: str, count: int) -> list[bytes]:
-    """The first `count` JPEGs of an MJPEG stream."""
+def read_parts(client: Client, count: int) -> list[bytes]:
+    """The first `count` JPEGs of the MJPEG stream."""
     parts = []
-    with urllib.request.urlopen(url, timeout=5) as reply:
+    with client.open("stream.mjpg") as reply:
         assert reply.headers.get_content_type() == "multipart/x-mixed-replace"
         while len(parts) < count:
             line = reply.readline()
@@ -115,12 +151,12 @@ def live():
     board = StatusBoard()
     with simulated_session(board) as session, Dashboard(board, port=0) as dash:
         wait_for(lambda: board.snapshot().frame_index > 10, 20, "the session's first frames")
-        yield session, board, dash.url
+        yield session, board, Client(dash)
 
 
 def test_status_has_exactly_the_issue_fields_and_a_live_frame_rate(live):
-    _, _, base = live
-    doc = status(base)
+    _, _, client = live
+    doc = status(client)
     assert set(doc) == STATUS_KEYS
     assert isinstance(doc["state"], str) and doc["state"] in {"main", "follow_face", "response"}
     assert set(doc["head"]) == {"pan", "tilt"}
@@ -132,10 +168,10 @@ def test_status_has_exactly_the_issue_fields_and_a_live_frame_rate(live):
 
 
 def test_typed_command_reaches_the_chart_as_if_spoken(live):
-    session, _, base = live
-    code, _, body = post_command(base, "  follow me ")
+    session, _, client = live
+    code, _, body = post_command(client, "  follow me ")
     assert code == 202 and json.loads(body) == {"accepted": "follow me"}
-    doc = wait_for(lambda: (d := status(base))["state"] == "follow_face" and d)
+    doc = wait_for(lambda: (d := status(client))["state"] == "follow_face" and d)
     heard = doc["last_utterance"]
     assert heard["text"] == "follow me"
     assert heard["intent"] == {"name": "follow", "slots": {}}
@@ -143,47 +179,47 @@ def test_typed_command_reaches_the_chart_as_if_spoken(live):
     assert heard["reply"]
     assert any(c["text"] == "follow me" for c in session.log.commands)
 
-    start = status(base)["head"]
-    wait_for(lambda: status(base)["head"] != start)  # the head moves while it follows
+    start = status(client)["head"]
+    wait_for(lambda: status(client)["head"] != start)  # the head moves while it follows
     # Capture to follow decision: measured, and far below a frame period on a paced loop.
-    assert 0.0 < wait_for(lambda: status(base)["latency_ms"]) < 1000.0
+    assert 0.0 < wait_for(lambda: status(client)["latency_ms"]) < 1000.0
 
-    code, _, _ = post_command(base, "look left")
+    code, _, _ = post_command(client, "look left")
     assert code == 202
-    doc = wait_for(lambda: (d := status(base))["state"] == "main" and d)
+    doc = wait_for(lambda: (d := status(client))["state"] == "main" and d)
     assert doc["last_utterance"]["intent"] == {"name": "look", "slots": {"direction": "left"}}
 
 
 def test_bad_commands_get_one_clear_error_and_the_session_runs_on(live):
-    _, _, base = live
+    _, _, client = live
     for text, says in [
         ("", "empty"),
         ("follow\nme", "control character"),
-        ("x" * 300, "more than 200"),
+        ("x" * 300, "than 200"),  # the limit, named
         (42, "expected text"),
     ]:
-        code, _, body = post_command(base, text)
+        code, _, body = post_command(client, text)
         assert code == 400, text
         assert says in json.loads(body)["error"]
-    code, _, body = get(base + "api/command", {"Content-Type": "application/json"}, b"{nope")
+    code, _, body = client.get("api/command", {"Content-Type": "application/json"}, b"{nope")
     assert code == 400 and "not JSON" in json.loads(body)["error"]
     # A form post (what a foreign page can send unasked) is refused.
-    code, _, _ = get(base + "api/command", {"Content-Type": "text/plain"}, b'{"text": "stop"}')
+    code, _, _ = client.get("api/command", {"Content-Type": "text/plain"}, b'{"text": "stop"}')
     assert code == 415
-    code, _, _ = post_command(base, "stop", {"Origin": "http://evil.example"})
+    code, _, _ = post_command(client, "stop", {"Origin": "http://evil.example"})
     assert code == 403
-    before = status(base)
+    before = status(client)
     time.sleep(0.3)
-    assert status(base)["fps"] > 10 and before["state"] == status(base)["state"]
+    assert status(client)["fps"] > 10 and before["state"] == status(client)["state"]
 
 
 def test_stream_shows_moving_annotated_frames(live):
-    _, _, base = live
-    parts = read_parts(base + "stream.mjpg", 3)
+    _, _, client = live
+    parts = read_parts(client, 3)
     images = [cv2.imdecode(np.frombuffer(p, np.uint8), cv2.IMREAD_COLOR) for p in parts]
     assert all(image.shape == (480, 640, 3) for image in images)
     assert np.abs(images[0].astype(int) - images[-1].astype(int)).mean() > 0.1
-    code, headers, body = get(base + "frame.jpg")
+    code, headers, body = client.get("frame.jpg")
     assert code == 200 and headers.get_content_type() == "image/jpeg" and body[:2] == b"\xff\xd8"
 
 
@@ -195,15 +231,15 @@ def test_chart_highlights_the_current_state(live, monkeypatch, tmp_path, graphvi
         pytest.skip("Graphviz's dot is not installed (apt-get install graphviz)")
     if not graphviz:
         monkeypatch.setenv("PATH", str(tmp_path))  # no dot on this PATH
-    _, _, base = live
-    code, headers, body = get(base + "chart.svg?state=main")
+    _, _, client = live
+    code, headers, body = client.get("chart.svg?state=main")
     assert code == 200 and headers.get_content_type() == "image/svg+xml"
     svg = body.decode()
     main = svg[svg.index("<title>main</title>") :]
     assert HIGHLIGHT in main[: main.index("</g>")]
     assert svg.count(HIGHLIGHT) == 1
     # An unknown state falls back to the live one instead of echoing the query.
-    code, _, body = get(base + "chart.svg?state=<script>")
+    code, _, body = client.get("chart.svg?state=<script>")
     assert code == 200 and b"<script>" not in body and HIGHLIGHT.encode() in body
 
 
@@ -217,8 +253,8 @@ def test_highlight_touches_only_the_named_node():
 
 
 def test_page_is_self_contained(live):
-    _, _, base = live
-    code, headers, body = get(base)
+    _, _, client = live
+    code, headers, body = client.get()
     assert code == 200 and headers.get_content_type() == "text/html"
     page = body.decode()
     for part in ('src="stream.mjpg"', 'id="chart"', 'id="heard"', 'id="people"', 'id="command"'):
@@ -227,15 +263,15 @@ def test_page_is_self_contained(live):
 
 
 def test_people_and_their_thumbnails(live):
-    _, board, base = live
+    _, board, client = live
     face = np.full((120, 100, 3), 128, np.uint8)
     board.set_people([Person("Ada", thumbnail(face)), Person("Grace")])
-    assert status(base)["people"] == ["Ada", "Grace"]
-    code, headers, body = get(base + "people/0.jpg")
+    assert status(client)["people"] == ["Ada", "Grace"]
+    code, headers, body = client.get("people/0.jpg")
     assert code == 200 and cv2.imdecode(np.frombuffer(body, np.uint8), 1).shape == (96, 96, 3)
-    assert get(base + "people/1.jpg")[0] == 404  # Grace has no picture
-    assert get(base + "people/7.jpg")[0] == 404
-    code, _, body = get(base + "api/dashboard")
+    assert client.get("people/1.jpg")[0] == 404  # Grace has no picture
+    assert client.get("people/7.jpg")[0] == 404
+    code, _, body = client.get("api/dashboard")
     assert json.loads(body)["people"][0] == {"name": "Ada", "thumbnail": "people/0.jpg"}
 
 
@@ -244,51 +280,16 @@ def test_people_and_their_thumbnails(live):
     ["etc/passwd", "../app/dashboard.py", "%2e%2e/app", "stream.mjpg/x", "api", "index.html"],
 )
 def test_paths_outside_the_page_are_404(live, path):
-    _, _, base = live
-    code, _, body = get(base + path)
+    _, _, client = live
+    code, _, body = client.get(path)
     assert code == 404 and b"error" in body
 
 
 def test_wrong_method_is_405_and_foreign_host_is_403(live):
-    _, _, base = live
-    assert get(base + "api/status", data=b"{}")[0] == 405
-    assert get(base + "api/status", {"Host": "attacker.example:8080"})[0] == 403
-    assert get(base + "api/status", {"Host": "localhost:1"})[0] == 200
-
-
-def test_non_loopback_bind_needs_the_token_on_every_request():
-    board = StatusBoard()
-    board.frame(_frame(0), "main")
-    with Dashboard(board, host="0.0.0.0", port=0) as dash:
-        assert dash.token and len(dash.token) >= 16
-        assert f"?token={dash.token}" in dash.url
-        base = f"http://127.0.0.1:{dash.port}/"
-        for path in ["", "api/status", "stream.mjpg", "chart.svg", "frame.jpg", "nowhere"]:
-            assert get(base + path)[0] == 401, path
-        assert post_command(base, "stop")[0] == 401
-        assert list(board.due(0.0)) == []  # the refused post queued nothing
-        assert get(base + "api/status", {"Authorization": "Bearer wrong-token-123456"})[0] == 401
-        good = {"Authorization": f"Bearer {dash.token}"}
-        assert get(base + "api/status", good)[0] == 200
-        assert get(base + "nowhere", good)[0] == 404
-        # The page opened with ?token= hands the browser a cookie for its own requests.
-        code, headers, _ = get(f"{base}?token={dash.token}")
-        cookie = headers["Set-Cookie"]
-        assert code == 200 and "HttpOnly" in cookie and "SameSite=Strict" in cookie
-        jar = {"Cookie": cookie.split(";")[0]}
-        assert get(base + "frame.jpg", jar)[0] == 200
-        assert post_command(base, "stop", jar)[0] == 202
-
-
-def test_given_token_is_used_and_a_short_one_refused():
-    board = StatusBoard()
-    token = "a-long-enough-secret-token"
-    with Dashboard(board, host="0.0.0.0", port=0, token=token) as dash:
-        base = f"http://127.0.0.1:{dash.port}/"
-        assert get(base + "api/status")[0] == 401
-        assert get(f"{base}api/status?token={token}")[0] == 200
-    with pytest.raises(DashboardError, match="at least 16 characters"):
-        Dashboard(board, host="0.0.0.0", port=0, token="short").start()
+    _, _, client = live
+    assert client.get("api/status", data=b"{}")[0] == 405
+    assert client.get("api/status", {"Host": "attacker.example:8080"})[0] == 403
+    assert client.get("api/status", {"Host": "localhost:1"})[0] == 200
 
 
 def test_port_in_use_is_a_clear_error_and_the_first_keeps_serving():
@@ -296,7 +297,7 @@ def test_port_in_use_is_a_clear_error_and_the_first_keeps_serving():
     with Dashboard(board, port=0) as first:
         with pytest.raises(DashboardError, match=f"port {first.port} .* already in use"):
             Dashboard(board, port=first.port).start()
-        assert get(f"http://127.0.0.1:{first.port}/api/status")[0] == 200
+        assert Client(first).get("api/status")[0] == 200
 
 
 def test_bad_port_or_host_is_a_clear_error():
@@ -322,7 +323,7 @@ def test_stop_ends_open_streams_and_leaves_no_thread():
 
     feeder = threading.Thread(target=feed)
     feeder.start()
-    reply = urllib.request.urlopen(dash.url + "stream.mjpg", timeout=5)
+    reply = Client(dash).open("stream.mjpg")
     reply.read(1000)
     started = time.monotonic()
     dash.stop()
@@ -337,12 +338,12 @@ def test_views_beyond_the_limit_are_refused():
     board = StatusBoard()
     board.frame(_frame(0), "main")
     with Dashboard(board, port=0) as dash:
-        stream = dash.url + "stream.mjpg"
-        views = [urllib.request.urlopen(stream, timeout=5) for _ in range(MAX_STREAMS)]
+        client = Client(dash)
+        views = [client.open("stream.mjpg") for _ in range(MAX_STREAMS)]
         try:
-            code, _, body = get(stream)
+            code, _, body = client.get("stream.mjpg")
             assert code == 503 and b"views are open" in body
-            assert get(dash.url + "api/status")[0] == 200
+            assert client.get("api/status")[0] == 200
         finally:
             for view in views:
                 view.close()

@@ -1,6 +1,8 @@
 """The dashboard in a real browser: headless Chromium (Debian's chromium and chromium-driver)
-loads the page of a paced simulated session, sees the view move, types a command and sees
-the state change; it saves a screenshot to $EVA_SCREENSHOT (or the test's tmp folder)."""
+opens the printed URL (its token becomes a cookie, the address bar loses it), loads the page
+of a paced simulated session under its Content-Security-Policy, sees the view move, types a
+command and sees the state change; it saves a screenshot to $EVA_SCREENSHOT (or the test's
+tmp folder)."""
 
 from __future__ import annotations
 
@@ -49,6 +51,7 @@ def browser():
         f"--user-data-dir={profile}",
     ]:
         options.add_argument(flag)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})  # CSP reports go there
     driver = webdriver.Chrome(options=options, service=Service(CHROMEDRIVER))
     try:
         yield driver
@@ -71,6 +74,7 @@ def test_browser_sees_the_view_move_and_the_state_follow_a_typed_command(browser
     board = StatusBoard()
     with simulated_session(board, data=data), Dashboard(board, port=0) as dash:
         browser.get(dash.url)
+        assert browser.current_url == f"http://127.0.0.1:{dash.port}/"  # the token left
         wait = WebDriverWait(browser, 15)
         wait.until(lambda d: d.find_element(By.ID, "state").text == "main")
         view = browser.find_element(By.ID, "view")
@@ -89,6 +93,11 @@ def test_browser_sees_the_view_move_and_the_state_follow_a_typed_command(browser
         wait.until(lambda d: "state=follow_face" in chart.get_attribute("src"))
         wait.until(lambda d: chart.get_property("naturalWidth") > 0)
         assert browser.find_element(By.ID, "people").text == "Ada"
+        thumb = browser.find_element(By.CSS_SELECTOR, "#people img")
+        wait.until(lambda d: thumb.get_property("naturalWidth") == 96)
+        log = [entry["message"] for entry in browser.get_log("browser")]
+        refused = [m for m in log if "Content Security Policy" in m or "status of 401" in m]
+        assert refused == [], "the page's policy or token refused its own requests"
         time.sleep(1.0)  # let the head turn to the face for the picture
 
         path = Path(os.environ.get("EVA_SCREENSHOT") or tmp_path / "dashboard.png")
