@@ -72,6 +72,11 @@ class MultiTracker:
     def active(self) -> bool:
         return bool(self._trackers)
 
+    @property
+    def names_(self) -> dict[int, str]:
+        """The tracks the recogniser has named so far: track id -> name."""
+        return {i: name for i, name in self._names.items() if name is not None}
+
     def reset(self) -> None:
         self._trackers, self._names, self.target_id, self.tracks_ = {}, {}, None, []
 

@@ -57,6 +57,7 @@ class FollowStep:
     goal: HeadPose | None
     scanning: bool
     tracks: tuple[Track, ...] = ()  # every face tracked on this frame, the followed one too
+    names: tuple[tuple[int, str], ...] = ()  # (track id, name) of the tracks recognised
 
 
 class FollowFace:
@@ -150,6 +151,7 @@ class FollowFace:
             goal,
             self._scanning,
             tuple(self.tracker.tracks_),
+            tuple(self.tracker.names_.items()),
         )
 
     def _compensate_turn(self, pose: HeadPose) -> None:

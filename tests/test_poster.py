@@ -51,3 +51,31 @@ def test_followed_face_never_jumps_to_the_poster_while_the_person_is_visible():
 
 def _distance(a: tuple[float, float], b: tuple[float, float]) -> float:
     return ((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5
+
+
+def test_a_follow_step_carries_the_names_the_recogniser_gave_its_tracks():
+    """What the dashboard and ROS 2 show as a face's name: asked once per track."""
+    world = poster_scenario(seed=0)
+    world.head = SimulatedHead(start=HeadPose(-30.0, 2.0))
+    camera = SimulatedCamera(world)
+    camera.open()
+    world.head.open()
+    asked = []
+
+    def name_of(track_id, image, box):
+        asked.append(track_id)
+        return "Anna"
+
+    follow = FollowFace(
+        world.head,
+        Pinhole.from_fov(camera.width, camera.height, camera.fov_deg),
+        FaceDetector(),
+        FrameFeed().subscribe(),
+        name_of=name_of,
+    )
+    for _ in range(int(FPS)):
+        world.step(1.0 / FPS)
+        step = follow.step(camera.read())
+    assert step.track is not None
+    assert (step.track.track_id, "Anna") in step.names
+    assert len(asked) == len(set(asked))  # a named track is not asked again

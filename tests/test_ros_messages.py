@@ -60,7 +60,15 @@ def a_step() -> FollowStep:
     track = Track(box, (12.5, -3.0), 2.0, 2.0, 5, True, track_id=3)
     other = Track(Box(300, 90, 340, 140), (0.0, 0.0), 2.0, 1.9, 4, False, track_id=4)
     return FollowStep(
-        60, 2.0, HeadPose(4.0, -2.0), (Detection(box, 7),), track, None, False, (track, other)
+        60,
+        2.0,
+        HeadPose(4.0, -2.0),
+        (Detection(box, 7),),
+        track,
+        None,
+        False,
+        (track, other),
+        names=((3, "Anna"),),
     )
 
 
@@ -111,9 +119,9 @@ def test_string_messages_bytes_equal_rosbags(document):
 
 def test_faces_name_each_track_and_the_followed_one():
     faces = json.loads(to_json(faces_document(a_step())))
-    assert [(f["id"], f["followed"], f["detected"]) for f in faces["faces"]] == [
-        (3, True, True),
-        (4, False, False),
+    assert [(f["id"], f["followed"], f["detected"], f["name"]) for f in faces["faces"]] == [
+        (3, True, True, "Anna"),
+        (4, False, False, None),
     ]
     assert faces["faces"][0]["box"] == [100.0, 80.0, 160.0, 150.0]
     assert faces["detections"] == [[100.0, 80.0, 160.0, 150.0]]

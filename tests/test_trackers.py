@@ -101,6 +101,7 @@ def test_named_person_is_followed_through_the_name_callback():
         target = multi.step(i / 30, [det(200, 50, 80), det(100, 100, 40)], image)
     assert target.box.x1 == pytest.approx(100, abs=1)  # the smaller face, because it is Ana
     assert calls.count(2) == 1  # a named track is not asked again
+    assert multi.names_ == {target.track_id: "Ana"}  # the other face is not known
 
 
 def test_a_nearer_face_passing_over_the_target_does_not_take_its_track():

@@ -70,6 +70,7 @@ def faces_document(step) -> dict:
     """The faces of one follow step (states.follow_face.FollowStep): every track with its
     box in pixels and whether Eva follows it, and the detector's boxes."""
     followed = step.track.track_id if step.track is not None else None
+    names = dict(step.names)
     return {
         "frame": step.frame_index,
         "t": round(step.t, 3),
@@ -80,7 +81,7 @@ def faces_document(step) -> dict:
                 "velocity": [round(v, 1) for v in track.velocity],
                 "detected": track.detected,
                 "followed": track.track_id == followed,
-                "name": None,  # the follow step does not carry the recogniser's names yet
+                "name": names.get(track.track_id),  # None: not recognised (yet)
             }
             for track in step.tracks
         ],
