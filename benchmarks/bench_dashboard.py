@@ -33,11 +33,19 @@ from speech.commands import english
 from states.follow_face import FollowStep
 
 
+def fetch(dash: Dashboard, path: str, timeout: float = 10.0):
+    """GET `path` of the dashboard with its token, as a script would send it."""
+    request = urllib.request.Request(
+        f"http://127.0.0.1:{dash.port}/{path}", headers={"Authorization": f"Bearer {dash.token}"}
+    )
+    return urllib.request.urlopen(request, timeout=timeout)
+
+
 class Browser:
     """What an open page costs the server: the MJPEG stream and the page's 0.4 s polling."""
 
-    def __init__(self, base: str):
-        self.base = base
+    def __init__(self, dash: Dashboard):
+        self.dash = dash
         self.stop = threading.Event()
         self.frames = 0
         self._threads = [threading.Thread(target=f) for f in (self._stream, self._poll)]
@@ -54,7 +62,7 @@ class Browser:
 
     def _stream(self) -> None:
         try:
-            with urllib.request.urlopen(self.base + "stream.mjpg", timeout=2) as reply:
+            with fetch(self.dash, "stream.mjpg", timeout=2) as reply:
                 while not self.stop.is_set():
                     line = reply.readline()
                     if not line:
@@ -68,7 +76,7 @@ class Browser:
 
     def _poll(self) -> None:
         while not self.stop.wait(0.4):
-            with urllib.request.urlopen(self.base + "api/dashboard", timeout=10) as reply:
+            with fetch(self.dash, "api/dashboard") as reply:
                 reply.read()
 
 
@@ -137,7 +145,7 @@ def window_figures(follow_s: float, window_s: float = 1.0) -> None:
         while runner.is_alive():
             started = time.perf_counter()
             if watched:
-                with Browser(dash.url) as browser:
+                with Browser(dash) as browser:
                     time.sleep(window_s)
                 streamed += browser.frames
             else:
@@ -167,13 +175,13 @@ def status_latency_figures(requests: int) -> None:
     session, _ = following_session(requests / 12.0 + 2.0, board, paced=True)
     runner = threading.Thread(target=run_quietly, args=(session,))
     ms, states = [], set()
-    with Dashboard(board, port=0) as dash, Browser(dash.url):
+    with Dashboard(board, port=0) as dash, Browser(dash):
         runner.start()
         while board.snapshot().state != "follow_face":
             time.sleep(0.05)
         for _ in range(requests):
             started = time.perf_counter()
-            with urllib.request.urlopen(dash.url + "api/status", timeout=10) as reply:
+            with fetch(dash, "api/status") as reply:
                 body = reply.read()
             ms.append((time.perf_counter() - started) * 1000.0)
             states.add(body.split(b'"state": "')[1].split(b'"')[0].decode())
