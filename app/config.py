@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -298,6 +299,25 @@ def apply(config: Config, data: dict[str, Any], origin: str = "config") -> Confi
     return config
 
 
+MIN_TOKEN_CHARS = 16
+_TOKEN_CHAR = re.compile(r"[A-Za-z0-9._~-]")  # what a URL and a cookie carry unchanged
+
+
+def token_problem(token: str) -> str | None:
+    """What is wrong with a dashboard token (too short to guess, or a character that would
+    not travel unchanged in a URL and a cookie), or None."""
+    if len(token) < MIN_TOKEN_CHARS:
+        return f"must be at least {MIN_TOKEN_CHARS} characters; it has {len(token)}"
+    bad = next((c for c in token if not _TOKEN_CHAR.fullmatch(c)), None)
+    if bad is None:
+        return None
+    held = "a space" if bad == " " else ("whitespace " if bad.isspace() else "") + repr(bad)
+    return (
+        "may hold only letters, digits and - _ . ~ (it goes into a URL and a cookie as it"
+        f" is); it holds {held}. Leave it empty to have one generated"
+    )
+
+
 def _check_ranges(config: Config, origin: str) -> None:
     """Values of the right type that no device could work with, each named with its range."""
     problems, wrong = [], set()
@@ -310,6 +330,9 @@ def _check_ranges(config: Config, origin: str) -> None:
             wrong.add((section, key))
     if len(config.camera.fov_deg) != 2:
         problems.append("camera.fov_deg must be [horizontal, vertical]")
+    token = config.dashboard.token
+    if token and (problem := token_problem(token)) is not None:  # empty: one is generated
+        problems.append(f"dashboard.token {problem}")
     for section, low, high in ORDERED:
         values = getattr(config, section)
         if {(section, low), (section, high)} & wrong:

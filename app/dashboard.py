@@ -43,13 +43,12 @@ from http.cookies import SimpleCookie
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import parse_qs, urlsplit
 
+from app.config import token_problem
 from app.status import Snapshot, StatusBoard
 
 log = logging.getLogger(__name__)
 
 DEFAULT_HOST, DEFAULT_PORT = "127.0.0.1", 8080
-MIN_TOKEN_CHARS = 16
-TOKEN_CHAR = re.compile(r"[A-Za-z0-9._~-]")  # what a URL and a cookie carry unchanged
 REQUEST_TIMEOUT_S = 10.0  # a client that sends or reads nothing cannot hold a thread for long
 STREAM_FPS = 15.0  # the view needs no more, and each frame costs an encode
 MAX_STREAMS = 4  # open views at once; more would only take threads from the robot
@@ -65,18 +64,9 @@ class DashboardError(OSError):
 
 def check_token(token: str) -> None:
     """Refuse a token that is short or would not travel unchanged in a URL and a cookie."""
-    what = "dashboard: the token (dashboard.token)"
-    if len(token) < MIN_TOKEN_CHARS:
-        raise DashboardError(
-            f"{what} must be at least {MIN_TOKEN_CHARS} characters; it has {len(token)}"
-        )
-    bad = next((c for c in token if not TOKEN_CHAR.fullmatch(c)), None)
-    if bad is not None:
-        held = "a space" if bad == " " else ("whitespace " if bad.isspace() else "") + repr(bad)
-        raise DashboardError(
-            f"{what} may hold only letters, digits and - _ . ~ (it goes into a URL and a "
-            f"cookie as it is); it holds {held}. Leave it empty to have one generated"
-        )
+    problem = token_problem(token)
+    if problem is not None:
+        raise DashboardError(f"dashboard: the token (dashboard.token) {problem}")
 
 
 def is_loopback(host: str) -> bool:

@@ -92,3 +92,15 @@ def test_eval_speech_on_a_header_only_manifest_writes_json_with_null_figures(tmp
     assert scores["intent_accuracy"] is None and scores["rtf"] is None
     assert scores["latency_ms_p95"] is None
     assert strict_json(capsys.readouterr().out) == scores
+
+
+@pytest.mark.parametrize(
+    ("token", "why"),
+    [(" " * 16, "it holds a space"), ("x" * 15, "at least 16 characters; it has 15")],
+)
+def test_a_weak_dashboard_token_is_refused_when_the_file_is_read(tmp_path, token, why):
+    path = tmp_path / "eva.toml"
+    path.write_text(f'[dashboard]\ntoken = "{token}"\n')
+    with pytest.raises(ConfigError, match=f"dashboard.token .*{why}"):
+        load_config(path)
+    assert load_config(None).dashboard.token == ""  # empty: one is generated at start

@@ -329,20 +329,21 @@ def test_eva_demo_prints_a_url_with_the_token_and_only_that_url_opens_it(tmp_pat
         process.wait()
 
 
-def test_eva_run_with_a_token_of_spaces_says_why_and_runs_on_without_the_dashboard(tmp_path):
+def test_a_configured_token_of_spaces_is_refused_where_the_file_is_read(tmp_path):
+    """The configuration names the file and the key and eva run exits 2 before starting
+    anything, like any other value out of range."""
     config = tmp_path / "eva.toml"
-    settings = '[dashboard]\ntoken = "                "\n[objects]\ndepth = "none"\n'
-    config.write_text(settings + '[speaker]\nkind = "transcript"\n')
-    commands = tmp_path / "commands.txt"
-    commands.write_text("0.5 goodbye\n")
+    config.write_text('[dashboard]\ntoken = "                "\n')
     run = subprocess.run(
-        [str(EVA), "run", "--config", str(config), "--sim", "--commands", str(commands)]
-        + ["--dashboard", "--port", "0", "--data-dir", str(tmp_path / "data")],
+        [str(EVA), "run", "--config", str(config), "--sim", "--dashboard", "--port", "0"]
+        + ["--data-dir", str(tmp_path / "data")],
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=120,
+        stdin=subprocess.DEVNULL,
     )
-    assert run.returncode == 0, run.stderr
-    assert "eva: no dashboard: dashboard: the token (dashboard.token)" in run.stderr
-    assert "it holds a space" in run.stderr and "dashboard at" not in run.stderr
-    assert "Goodbye" in run.stdout
+    assert run.returncode == 2
+    assert run.stderr.startswith(f"eva: {config}: dashboard.token may hold only letters")
+    assert "it holds a space" in run.stderr
+    assert "Traceback" not in run.stderr and "dashboard at" not in run.stderr
+    assert not (tmp_path / "data").exists() or not any((tmp_path / "data").iterdir())
