@@ -85,11 +85,17 @@ class Segmentation:
     labels: np.ndarray
 
 
-def fit_plane(points: np.ndarray, settings: SegmentSettings) -> tuple[Plane, np.ndarray]:
+def fit_plane(
+    points: np.ndarray,
+    settings: SegmentSettings,
+    prior: tuple[tuple[float, float, float], float] | None = None,
+) -> tuple[Plane, np.ndarray]:
     """RANSAC on a sample of the points, refined by least squares on the sample's inliers.
 
     Returns the plane and the mask of table points: those within `table_sigmas`
     robust standard deviations of it (at least half a voxel, at most the RANSAC band).
+    `prior` (a unit normal, degrees) keeps only hypotheses whose normal lies within that
+    angle of it: the floor under people is seldom the largest plane in view (walls are).
     """
     rng = np.random.default_rng(settings.seed)
     # 20k points pin a plane down to far below the depth noise; all of them would be slow
@@ -99,8 +105,15 @@ def fit_plane(points: np.ndarray, settings: SegmentSettings) -> tuple[Plane, np.
     normals = np.cross(triples[:, 1] - triples[:, 0], triples[:, 2] - triples[:, 0])
     length = np.linalg.norm(normals, axis=1)
     ok = length > 1e-9
+    if prior is not None:
+        cos_max = np.cos(np.radians(prior[1]))
+        ok &= np.abs(normals @ np.asarray(prior[0])) >= cos_max * np.maximum(length, 1e-9)
     if not ok.any():
-        raise CloudError("cloud has no plane: its points are collinear")
+        raise CloudError(
+            "cloud has no plane: its points are collinear"
+            if prior is None
+            else f"cloud has no plane within {prior[1]:g} degrees of the expected normal"
+        )
     normals = normals[ok] / length[ok, None]
     ds = -(normals * triples[ok, 0]).sum(axis=1)
     scores = (np.abs(scored @ normals.T + ds) < settings.plane_threshold_m).sum(axis=0)
@@ -127,15 +140,16 @@ def fit_plane(points: np.ndarray, settings: SegmentSettings) -> tuple[Plane, np.
 
 
 @dataclass(frozen=True, eq=False)
-class _Voxels:
-    """The above-table points on a voxel grid: centres and point counts."""
+class Voxels:
+    """Points on a voxel grid: centres and point counts (the above-table points here,
+    the above-floor points in perception/people_depth.py)."""
 
     centres: np.ndarray
     counts: np.ndarray
     of_point: np.ndarray  # voxel index of each point
 
     @classmethod
-    def of(cls, points: np.ndarray, size: float) -> _Voxels:
+    def of(cls, points: np.ndarray, size: float) -> Voxels:
         cell = np.floor(points / size).astype(np.int64)
         cell -= cell.min(axis=0)
         span = cell.max(axis=0) + 1
@@ -162,7 +176,7 @@ def segment(cloud: Cloud, settings: SegmentSettings | None = None) -> Segmentati
     rest = np.flatnonzero(~on_plane & (height > 0) & (height < settings.max_object_extent_m))
     if len(rest) == 0:
         return Segmentation(plane, (), labels)
-    voxels = _Voxels.of(points[rest], settings.voxel_m)
+    voxels = Voxels.of(points[rest], settings.voxel_m)
     part_of_point = _parts(voxels, plane, settings)[voxels.of_point]
     segments = []
     for members in _groups(part_of_point):
@@ -180,14 +194,14 @@ def segment(cloud: Cloud, settings: SegmentSettings | None = None) -> Segmentati
     return Segmentation(plane, tuple(segments), labels)
 
 
-def _parts(voxels: _Voxels, plane: Plane, settings: SegmentSettings) -> np.ndarray:
+def _parts(voxels: Voxels, plane: Plane, settings: SegmentSettings) -> np.ndarray:
     """Part label of each voxel: Euclidean clusters, cut at creases, containers joined."""
     from scipy.spatial import cKDTree
 
     centres = voxels.centres
     tree = cKDTree(centres)
     pairs = tree.query_pairs(settings.cluster_tolerance_m, output_type="ndarray")
-    part = _components(len(centres), pairs)
+    part = components(len(centres), pairs)
     if len(centres) < 3:
         return part
     normals = _normals(centres, pairs)
@@ -208,7 +222,7 @@ def _parts(voxels: _Voxels, plane: Plane, settings: SegmentSettings) -> np.ndarr
 
 def _split(
     cluster_of: np.ndarray,
-    voxels: _Voxels,
+    voxels: Voxels,
     pairs: np.ndarray,
     normals: np.ndarray,
     concavity: np.ndarray,
@@ -235,7 +249,7 @@ def _split(
         centres, distance_upper_bound=settings.crease_reach_m
     )
     core = ~np.isfinite(distance)
-    core_of = _components(n, pairs[~cut & core[i] & core[j]])
+    core_of = components(n, pairs[~cut & core[i] & core[j]])
     weight = np.bincount(core_of, weights=voxels.counts * core)
     seed = core & (weight[core_of] >= settings.min_object_points)
     # only clusters holding two or more object-sized cores are split
@@ -350,7 +364,7 @@ def _join_recesses(
 
 def _join_containers(
     part: np.ndarray,
-    voxels: _Voxels,
+    voxels: Voxels,
     pairs: np.ndarray,
     concavity: np.ndarray,
     settings: SegmentSettings,
@@ -378,7 +392,7 @@ def _join_containers(
     return joined[part]
 
 
-def _components(n: int, pairs: np.ndarray) -> np.ndarray:
+def components(n: int, pairs: np.ndarray) -> np.ndarray:
     """Connected-component label of each of n nodes joined by `pairs`."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
