@@ -5,7 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from geometry import Pinhole
 from hardware.protocols import HeadPose
+from hardware.sim.bodies import HEAD_RADII_M, Cylinder
+from hardware.sim.depth import head_rotation
 from hardware.sim.scenarios import (
     ASTRONAUT,
     LEAVES_REACH,
@@ -160,3 +163,30 @@ def test_add_poster_adds_a_truth_entry():
     (face,) = world.truth(HeadPose(-10.0, 3.0), W, H, FOV)
     assert face.name == "poster" and face.is_poster and face.in_view
     assert face.center == pytest.approx((W / 2, H / 2))
+
+
+@pytest.mark.parametrize("azimuth, elevation", [(0.0, 0.0), (0.0, 8.0), (-25.0, 0.0), (30.0, 0.0)])
+def test_a_faces_3d_position_projects_where_its_truth_is(azimuth, elevation):
+    world = world_with_face(azimuth, elevation, 1.8)
+    (person,) = world.people
+    face = world.face_position(person)
+    assert np.linalg.norm(face) == pytest.approx(1.8)
+    camera = Pinhole.from_fov(W, H, FOV)
+    (u,), (v,) = camera.project((head_rotation(HeadPose(0.0, 0.0)) @ face)[None])
+    assert (u, v) == pytest.approx(face_seen(world, HeadPose(0.0, 0.0)).center)
+
+
+def test_people_stand_on_the_rooms_floor_facing_the_head_and_posters_have_no_body():
+    world = poster_scenario(seed=1)
+    poster_face, person = world.people
+    assert world.body(poster_face) is None
+    body = world.body(person)
+    face = world.face_position(person)
+    assert body.height_m == pytest.approx(face[2] + HEAD_RADII_M[2] + world.room.floor_below_m)
+    cylinders = [s for s in body.solids if isinstance(s, Cylinder)]
+    assert min(c.z0 for c in cylinders) == world.room.floor_z  # the legs reach the floor
+    # turned to face the head: each cylinder's facing points back to the origin
+    for c in cylinders:
+        assert np.dot(c.facing, -face[:2] / np.linalg.norm(face[:2])) == pytest.approx(1.0)
+    world.t = 6.0  # she walked on: her body went with her
+    assert world.body(person).solids[0].centre == pytest.approx(world.face_position(person))

@@ -1,5 +1,6 @@
 """Simulated devices and the world they sense: a head, a camera, a room and people in it."""
 
+from hardware.sim.bodies import Body, Room
 from hardware.sim.camera import SimulatedCamera
 from hardware.sim.head import AX12_STEP_DEG, SimulatedHead
 from hardware.sim.panorama import Panorama, make_panorama
@@ -51,9 +52,11 @@ __all__ = [
     "WALK_END",
     "WALK_PATH",
     "WALK_START",
+    "Body",
     "FaceTruth",
     "Panorama",
     "Person",
+    "Room",
     "SimulatedCamera",
     "SimulatedHead",
     "Waypoint",

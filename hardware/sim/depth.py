@@ -1,24 +1,38 @@
-"""The simulated depth camera: a table with objects in front of the head, seen as a Kinect would.
+"""The simulated depth camera: the room, its people and a table with objects in front of
+the head, seen as a Kinect would.
 
 World frame: origin at the head's pan/tilt centre, x forward (pan 0), y to the
 head's left, z up; the table top lies `table_below_m` under the head. Each frame
-casts one ray per pixel at the table (an exact plane) and splats the objects'
-surface samples into a z-buffer (one pixel wide, so neighbouring splats close
-the gaps between samples), then adds the Kinect's depth noise
-(sigma = 1.2 mm + 1.9 mm (z - 0.4 m)^2, Nguyen et al. 2012).
+casts one ray per pixel at the room's box and at each person's solids (bodies.py;
+only the pixels in a solid's projected bounding box), and at the table (an exact
+plane), keeping the nearest hit; it splats the objects' surface samples into a
+z-buffer (one pixel wide, so neighbouring splats close the gaps between samples),
+returns nothing beyond MAX_RANGE_M, then adds the Kinect's depth noise
+(sigma = 1.2 mm + 1.9 mm (z - 0.4 m)^2, Nguyen et al. 2012) to every pixel alike.
+The colour camera looks from the same centre with the same rotation through its own
+intrinsics, so the two are registered: a head's points project onto its face's box.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from geometry import Pinhole
 from hardware.depth_protocol import DepthFrame
 from hardware.protocols import DeviceError, HeadPose
+
+if TYPE_CHECKING:  # world.py imports this module for TableScene
+    from hardware.sim.world import World
+
+# A Kinect's depth fades out past about 4.5 m (sigma is 3 cm there): no return beyond it.
+MAX_RANGE_M = 4.5
+WALL_RGB = (190, 185, 175)
+FLOOR_RGB = (120, 105, 90)
 
 
 @dataclass(frozen=True, eq=False)
@@ -75,17 +89,21 @@ def head_rotation(pose: HeadPose) -> np.ndarray:
 
 
 class SimulatedDepthCamera:
-    """A DepthCamera looking from the simulated head's pose at a TableScene."""
+    """A DepthCamera looking from the simulated head's pose at a TableScene (None: no
+    table) and, once it has a world (a session's build hands it over), at the room and
+    the people in it at the world's time."""
 
     def __init__(
         self,
-        scene: TableScene,
+        scene: TableScene | None,
         pose: Callable[[], HeadPose],
         now: Callable[[], float] = lambda: 0.0,
         intrinsics: Pinhole | None = None,
         noise: bool = True,
         seed: int = 0,
         name: str = "simulated depth camera",
+        world: World | None = None,
+        max_range_m: float = MAX_RANGE_M,
     ):
         self.scene = scene
         self.pose = pose
@@ -93,13 +111,16 @@ class SimulatedDepthCamera:
         self.intrinsics = intrinsics or Pinhole()
         self.noise = noise
         self.name = name
+        self.world = world
+        self.max_range_m = max_range_m
         self._rng = np.random.default_rng(seed)
         self._open = False
         self._count = 0
         k = self.intrinsics
         u, v = np.meshgrid(np.arange(k.width), np.arange(k.height))
-        self._rays = np.stack([*k.rays(u, v), np.ones(u.shape)], axis=-1)
-        self._world = [scene.placed(o) for o in scene.objects]
+        self._rays = np.stack([*k.rays(u, v), np.ones(u.shape)], axis=-1).astype(np.float32)
+        self._ray_planes = np.ascontiguousarray(np.moveaxis(self._rays, -1, 0))
+        self._world = [scene.placed(o) for o in scene.objects] if scene else []
 
     def open(self) -> None:
         self._open = True
@@ -112,31 +133,85 @@ class SimulatedDepthCamera:
             raise DeviceError(self.name, "read before open()")
         k, scene = self.intrinsics, self.scene
         rotation = head_rotation(self.pose())
-        depth = np.full((k.height, k.width), np.inf)
-        colour = np.zeros((k.height, k.width, 3), dtype=np.uint8)
-        # the table: where each pixel's ray meets the plane z = -table_below_m
-        world_rays = self._rays @ rotation  # camera -> world: R^T r
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = -scene.table_below_m / world_rays[..., 2]
-        hit = world_rays * s[..., None]
-        on_table = (s > 0) & scene.covers(hit[..., 0], hit[..., 1])
-        depth[on_table] = s[on_table]
-        colour[on_table] = scene.table_rgb
-        for obj, points in zip(scene.objects, self._world, strict=True):
-            self._splat(points @ rotation.T, obj.rgb, depth, colour)
-        seen = np.isfinite(depth)
+        depth = np.full((k.height, k.width), np.inf, np.float32)
+        # what each pixel sees, as an index into the colours of what was drawn
+        seen_as = np.zeros((k.height, k.width), np.uint8)
+        palette = [(0, 0, 0)]
+        # camera -> world: R^T r, as planes of x, y and z
+        world_rays = np.tensordot(rotation.T.astype(np.float32), self._ray_planes, 1)
+        if self.world is not None:
+            self._room_and_people(self.world, world_rays, rotation, depth, seen_as, palette)
+        if scene is not None:
+            # the table: where each pixel's ray meets the plane z = -table_below_m
+            x, y, z = world_rays
+            with np.errstate(divide="ignore", invalid="ignore"):
+                s = np.float32(-scene.table_below_m) / z
+                on_table = (s > 0) & (s < depth) & scene.covers(x * s, y * s)
+            depth[on_table] = s[on_table]
+            seen_as[on_table] = len(palette)
+            palette.append(scene.table_rgb)
+            for obj, points in zip(scene.objects, self._world, strict=True):
+                self._splat(points @ rotation.T, len(palette), depth, seen_as)
+                palette.append(obj.rgb)
+        unseen = ~(depth <= self.max_range_m)
+        depth[unseen] = np.nan
+        seen_as[unseen] = 0
         if self.noise:
-            sigma = 0.0012 + 0.0019 * (depth[seen] - 0.4) ** 2
-            depth[seen] += self._rng.normal(0.0, 1.0, seen.sum()) * sigma
-        points = np.full((k.height, k.width, 3), np.nan, dtype=np.float32)
-        points[seen] = self._rays[seen] * depth[seen][:, None]
-        colour[~seen] = 0
+            sigma = np.float32(0.0019) * np.square(depth - np.float32(0.4)) + np.float32(0.0012)
+            depth += self._rng.standard_normal(depth.shape, np.float32) * sigma
+        colour = np.take(np.asarray(palette, np.uint8), seen_as, axis=0)
         self._count += 1
-        return DepthFrame(self.now(), points, colour, self._count)
+        return DepthFrame(self.now(), self._rays * depth[..., None], colour, self._count)
 
-    def _splat(
-        self, cam: np.ndarray, rgb: Sequence[int], depth: np.ndarray, colour: np.ndarray
+    def _room_and_people(
+        self,
+        world: World,
+        world_rays: np.ndarray,
+        rotation: np.ndarray,
+        depth: np.ndarray,
+        seen_as: np.ndarray,
+        palette: list[tuple[int, int, int]],
     ) -> None:
+        """The room's walls and floor, then each person's solids where they are nearer."""
+        depth[:], floor = world.room.hit(world_rays)
+        seen_as[:] = len(palette)
+        seen_as[floor] = len(palette) + 1
+        palette += [WALL_RGB, FLOOR_RGB]
+        for person in world.people:
+            body = world.body(person)
+            if body is None:
+                continue
+            for solid, rgb in zip(body.solids, body.colours, strict=True):
+                box = self._box(solid.corners() @ rotation.T)
+                if box is None:
+                    continue
+                top, left, bottom, right = box
+                s = solid.hit(world_rays[:, top:bottom, left:right])
+                region = depth[top:bottom, left:right]
+                closer = s < region
+                region[closer] = s[closer]
+                seen_as[top:bottom, left:right][closer] = len(palette)
+                palette.append(rgb)
+
+    def _box(self, corners: np.ndarray) -> tuple[int, int, int, int] | None:
+        """The pixels (top, left, bottom, right) that can see what lies within these
+        camera-frame corners: all of them when it reaches behind the image plane, None
+        when it is wholly behind the camera or outside the image."""
+        k = self.intrinsics
+        z = corners[:, 2]
+        if np.all(z <= 0.0):
+            return None
+        if np.any(z <= 0.05):
+            return 0, 0, k.height, k.width
+        u, v = k.project(corners)
+        top, left = max(int(np.floor(v.min())), 0), max(int(np.floor(u.min())), 0)
+        bottom = min(int(np.ceil(v.max())) + 1, k.height)
+        right = min(int(np.ceil(u.max())) + 1, k.width)
+        if bottom <= top or right <= left:
+            return None
+        return top, left, bottom, right
+
+    def _splat(self, cam: np.ndarray, label: int, depth: np.ndarray, seen_as: np.ndarray) -> None:
         from scipy.ndimage import minimum_filter
 
         k = self.intrinsics
@@ -147,10 +222,15 @@ class SimulatedDepthCamera:
         inside = (u >= 0) & (u < k.width) & (v >= 0) & (v < k.height)
         if not inside.any():
             return
-        near = np.full(depth.shape, np.inf)
-        np.minimum.at(near, (v[inside], u[inside]), z[inside])
+        u, v, z = u[inside], v[inside], z[inside]
+        # only the samples' box and a pixel round it can change
+        top, left = max(v.min() - 1, 0), max(u.min() - 1, 0)
+        box = np.s_[top : v.max() + 2, left : u.max() + 2]
+        near = np.full(depth[box].shape, np.inf, np.float32)
+        # flat indices and one dtype keep numpy's ufunc.at on its fast path (30x)
+        np.minimum.at(near.reshape(-1), (v - top) * near.shape[1] + u - left, z.astype(np.float32))
         near = minimum_filter(near, size=3)
         # depth along the pixel's own ray: the splat's z is the camera-frame z
-        closer = near < depth
-        depth[closer] = near[closer]
-        colour[closer] = rgb
+        closer = near < depth[box]
+        depth[box][closer] = near[closer]
+        seen_as[box][closer] = label

@@ -2,7 +2,9 @@
 
 People move along paths that are pure functions of time, so the world's only
 state that integrates is the head. `World.truth` is the ground truth a
-perception test compares against; the camera renders from the same geometry.
+perception test compares against; the cameras render from the same geometry: a
+face's waypoint is the 3D centre of the person's head (`World.face_position`), and
+the person stands on the room's floor below it (`World.body`).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import numpy as np
 
 from geometry import Pinhole
 from hardware.protocols import HeadPose
+from hardware.sim.bodies import Body, Room, body
 from hardware.sim.depth import TableScene
 from hardware.sim.head import SimulatedHead
 from hardware.sim.panorama import Panorama, make_panorama
@@ -115,8 +118,9 @@ def face_box(
 
 
 class World:
-    """Simulated time, the head, the room panorama, the people and the table below the head
-    (None: no table; the depth camera looks at the same one); `step` advances it all."""
+    """Simulated time, the head, the room (its panorama and its box), the people and the
+    table below the head (None: no table; the depth camera looks at the same one); `step`
+    advances it all."""
 
     def __init__(
         self,
@@ -125,11 +129,13 @@ class World:
         people: Sequence[Person] = (),
         seed: int = 0,
         table: TableScene | None = None,
+        room: Room | None = None,
     ):
         self.seed = seed
         self.t = 0.0
         self.head = head or SimulatedHead()
         self.panorama = panorama or make_panorama(seed)
+        self.room = room or Room.of_seed(seed)
         self.people: list[Person] = list(people)
         self.table = table
 
@@ -151,6 +157,22 @@ class World:
         name: str = "poster",
     ) -> Person:
         return self.add_person(poster(face_bgr, azimuth, elevation, distance_m, name))
+
+    def face_position(self, person: Person) -> np.ndarray:
+        """The centre of the person's face now, in the head's world frame (x forward,
+        y left, z up, metres)."""
+        place = person.at(self.t)
+        az, el = math.radians(place.azimuth), math.radians(place.elevation)
+        return place.distance_m * np.array(
+            [math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)]
+        )
+
+    def body(self, person: Person) -> Body | None:
+        """The person's solids now, standing on the floor; None for a poster (it is
+        part of its wall)."""
+        if person.is_poster:
+            return None
+        return body(self.face_position(person), self.room.floor_z, person.clothing_bgr[::-1])
 
     def truth(
         self, pose: HeadPose, width: int, height: int, fov_deg: tuple[float, float]
