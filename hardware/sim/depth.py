@@ -136,7 +136,7 @@ class SimulatedDepthCamera:
         depth = np.full((k.height, k.width), np.inf, np.float32)
         # what each pixel sees, as an index into the colours of what was drawn
         seen_as = np.zeros((k.height, k.width), np.uint8)
-        palette = [(0, 0, 0)]
+        palette: list[tuple[int, ...]] = [(0, 0, 0)]
         # camera -> world: R^T r, as planes of x, y and z
         world_rays = np.tensordot(rotation.T.astype(np.float32), self._ray_planes, 1)
         if self.world is not None:
@@ -148,11 +148,9 @@ class SimulatedDepthCamera:
                 s = np.float32(-scene.table_below_m) / z
                 on_table = (s > 0) & (s < depth) & scene.covers(x * s, y * s)
             depth[on_table] = s[on_table]
-            seen_as[on_table] = len(palette)
-            palette.append(scene.table_rgb)
+            seen_as[on_table] = _label(palette, scene.table_rgb)
             for obj, points in zip(scene.objects, self._world, strict=True):
-                self._splat(points @ rotation.T, len(palette), depth, seen_as)
-                palette.append(obj.rgb)
+                self._splat(points @ rotation.T, _label(palette, obj.rgb), depth, seen_as)
         unseen = ~(depth <= self.max_range_m)
         depth[unseen] = np.nan
         seen_as[unseen] = 0
@@ -170,13 +168,12 @@ class SimulatedDepthCamera:
         rotation: np.ndarray,
         depth: np.ndarray,
         seen_as: np.ndarray,
-        palette: list[tuple[int, int, int]],
+        palette: list[tuple[int, ...]],
     ) -> None:
         """The room's walls and floor, then each person's solids where they are nearer."""
         depth[:], floor = world.room.hit(world_rays)
-        seen_as[:] = len(palette)
-        seen_as[floor] = len(palette) + 1
-        palette += [WALL_RGB, FLOOR_RGB]
+        seen_as[:] = _label(palette, WALL_RGB)
+        seen_as[floor] = _label(palette, FLOOR_RGB)
         for person in world.people:
             body = world.body(person)
             if body is None:
@@ -190,8 +187,7 @@ class SimulatedDepthCamera:
                 region = depth[top:bottom, left:right]
                 closer = s < region
                 region[closer] = s[closer]
-                seen_as[top:bottom, left:right][closer] = len(palette)
-                palette.append(rgb)
+                seen_as[top:bottom, left:right][closer] = _label(palette, rgb)
 
     def _box(self, corners: np.ndarray) -> tuple[int, int, int, int] | None:
         """The pixels (top, left, bottom, right) that can see what lies within these
@@ -234,3 +230,14 @@ class SimulatedDepthCamera:
         closer = near < depth[box]
         depth[box][closer] = near[closer]
         seen_as[box][closer] = label
+
+
+def _label(palette: list[tuple[int, ...]], rgb: tuple[int, ...]) -> int:
+    """The index of colour rgb in the frame's palette, added if new (a uint8 label:
+    surfaces of one colour share one)."""
+    rgb = tuple(int(c) for c in rgb)
+    if rgb not in palette:
+        if len(palette) > 255:
+            raise ValueError("more than 255 colours in one depth frame")
+        palette.append(rgb)
+    return palette.index(rgb)
