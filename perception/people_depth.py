@@ -1,0 +1,547 @@
+"""People in an organised RGB-D cloud: ground plane, person clusters, HOG confirmation.
+
+Munaro et al.'s cascade, on a depth camera's grid:
+
+1. every `stride`-th pixel of the grid (a 640x480 cloud is read as 320x240: a person
+   keeps thousands of points, and the whole pipeline fits a 30 Hz frame);
+2. the ground plane by RANSAC (perception/segmentation.py `fit_plane`), restricted to
+   normals near the expected "up" and to the lowest points along it. The expected up is
+   the camera's -y axis unless a `GroundPrior` (from the head's pose) says otherwise;
+   a prior height keeps only points near the expected floor. A floor that is not in view
+   (fewer than `min_ground_share` of the points on it, or closer to the sensor than
+   `min_sensor_height_m`) is not fitted: it is *assumed* perpendicular to the expected
+   up, just below the lowest measured point, so heights are then each cluster's height
+   above the lowest thing in view (its own extent when it is the lowest), and
+   `Ground.fitted` says so;
+3. what lies between `clearance_m` and `max_height_m` above the ground goes on a
+   `voxel_m` grid and falls into Euclidean clusters (`cluster_tolerance_m`);
+4. a cluster is split at its height maxima (Munaro's sub-clustering): cells that are the
+   highest within `head_separation_m` on the ground plane are head candidates, and each
+   voxel joins the nearest; a piece that does not reach down to within `stand_m` of the
+   ground (a raised arm, a hand) joins the nearest piece that does, so only people
+   standing side by side are cut apart;
+5. a piece is a person candidate when it is `min_height_m`-`max_height_m` high (crouching
+   people included: Starke's 0.5-2.5 m), `min_width_m`-`max_width_m` wide on the ground
+   and not flat (a poster, a door: less than `flat_m` thick across its thinnest axis);
+6. OpenCV's default HOG people detector scores the colour region of the candidate
+   (`hog_score`); a person is reported when the score passes `hog_threshold`, and
+   `confidence` is the logistic of the score. Without colour the depth test alone
+   decides (confidence 0.5).
+
+Everything is in the sensor frame (x right, y down, z forward, metres).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from geometry import Pinhole
+from perception.geometry import Box
+from perception.pointcloud import Cloud, CloudError
+from perception.segmentation import Plane, SegmentSettings, Voxels, components, fit_plane
+
+CAMERA_UP = (0.0, -1.0, 0.0)  # camera y points down
+
+
+@dataclass(frozen=True)
+class GroundPrior:
+    """Where the floor is expected: its normal (towards the sensor: up) in the sensor frame,
+    how far it may be off, and optionally the sensor's height above it."""
+
+    normal: tuple[float, float, float] = CAMERA_UP
+    max_tilt_deg: float = 35.0
+    height_m: float | None = None
+    height_tolerance_m: float = 0.3
+
+
+@dataclass(frozen=True)
+class PeopleSettings:
+    """Thresholds in metres; the defaults suit a Kinect 1-5 m from standing people."""
+
+    stride: int = 3
+    ground_band_m: float = 0.05  # RANSAC inlier band: Kinect noise at 3-4 m
+    ground_iterations: int = 200
+    lowest_share: float = 0.35  # the ground is looked for among this share of lowest points
+    min_ground_share: float = 0.03
+    min_sensor_height_m: float = 0.3
+    clearance_m: float = 0.08  # points this near the ground are floor (noise and feet soles)
+    noise_sigmas: float = 2.5  # and so are those within this many depth-noise sigmas of it
+    voxel_m: float = 0.05
+    cluster_tolerance_m: float = 0.1
+    walls: int = 3
+    wall_tilt_deg: float = 60.0
+    min_wall_share: float = 0.08
+    min_voxels: int = 20
+    min_pixels: int = 2000  # of the full grid: a child crouching 5 m away covers some 3500
+    head_separation_m: float = 0.5
+    stand_m: float = 0.5
+    min_height_m: float = 0.5
+    max_height_m: float = 2.5
+    min_width_m: float = 0.15
+    max_width_m: float = 1.6
+    flat_m: float = 0.03
+    head_m: float = 0.25  # a head is the top this much of a person, over the body's axis
+    hog_threshold: float = -0.5
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Ground:
+    """The floor plane (normal up, d = the sensor's height above it); `fitted` is False when
+    it was assumed (no floor in view)."""
+
+    plane: Plane
+    fitted: bool
+    points: int
+
+
+@dataclass(frozen=True, eq=False)
+class Person:
+    """One person: where they stand, how tall they are, where their head is, how sure.
+
+    `indices` are the person's points in the input cloud (every stride-th pixel).
+    """
+
+    ground_point: tuple[float, float, float]
+    centroid: tuple[float, float, float]
+    height_m: float
+    box: Box
+    head_centre: tuple[float, float, float]
+    head_box: Box
+    confidence: float
+    hog_score: float | None
+    standing: bool
+    indices: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PeopleScene:
+    """The ground, the people (nearest first) and the candidates HOG turned down."""
+
+    ground: Ground
+    people: tuple[Person, ...]
+    rejected: tuple[Person, ...]
+
+
+def depth_sigma(z: np.ndarray) -> np.ndarray:
+    """A Kinect's axial depth noise at depth z (Nguyen et al. 2012): 1.2 mm + 1.9 mm
+    (z - 0.4 m)^2, 4 cm at 5 m. Floor and walls far away are that rough."""
+    return 0.0012 + 0.0019 * (z - 0.4) ** 2
+
+
+def cloud_from_depth(
+    depth_m: np.ndarray, camera: Pinhole | None, colors: np.ndarray | None = None
+) -> Cloud:
+    """The organised cloud of a depth image (metres along the optical axis, 0 or NaN where
+    unmeasured) through `camera`; `colors` an RGB image of the same size, registered."""
+    if camera is None:
+        raise CloudError("no camera intrinsics: a depth image needs fx, fy, cx, cy to be a cloud")
+    depth = np.asarray(depth_m, dtype=np.float32)
+    if depth.shape != (camera.height, camera.width):
+        raise CloudError(
+            f"depth image is {_size(depth.shape)} but the camera's intrinsics are for "
+            f"{camera.width}x{camera.height}"
+        )
+    if colors is not None and colors.shape[:2] != depth.shape:
+        raise CloudError(
+            f"colour image is {_size(colors.shape)} but the depth image is {_size(depth.shape)}"
+        )
+    z = np.where(depth > 0, depth, np.nan)
+    v, u = np.mgrid[0 : camera.height, 0 : camera.width].astype(np.float32)
+    x, y = camera.rays(u, v)
+    points = np.stack([x * z, y * z, z], axis=-1).reshape(-1, 3)
+    rgb = None if colors is None else colors.reshape(-1, 3).astype(np.uint8)
+    return Cloud(points, rgb, width=camera.width, height=camera.height)
+
+
+def _size(shape: tuple[int, ...]) -> str:
+    return f"{shape[1]}x{shape[0]}" if len(shape) >= 2 else f"of shape {shape}"
+
+
+def detect_people(
+    cloud: Cloud,
+    prior: GroundPrior | None = None,
+    settings: PeopleSettings | None = None,
+) -> PeopleScene:
+    """The people in an organised cloud; CloudError naming what is wrong for a cloud that
+    is unorganised or has no measured point."""
+    settings = settings or PeopleSettings()
+    prior = prior or GroundPrior()
+    if not cloud.organised:
+        raise CloudError(
+            f"people detection needs an organised cloud (a depth camera's grid); this one is "
+            f"{len(cloud)} points in a row"
+        )
+    s = settings.stride
+    grid = np.arange(len(cloud)).reshape(cloud.height, cloud.width)[::s, ::s].ravel()
+    points = cloud.points[grid]
+    valid = np.isfinite(points).all(axis=1) & (points[:, 2] > 0)
+    if valid.sum() < 3:
+        raise CloudError("the depth frame has no measured points (all zero or NaN)")
+    index = grid[valid]
+    points = points[valid].astype(np.float64)
+    ground = _ground(points, prior, settings)
+    height = ground.plane.height(points)
+    floor = np.maximum(settings.clearance_m, settings.noise_sigmas * depth_sigma(points[:, 2]))
+    above = np.flatnonzero((height > floor) & (height < settings.max_height_m))
+    cell = np.stack([index // cloud.width // s, index % cloud.width // s], axis=1)
+    grid_shape = ((cloud.height + s - 1) // s, (cloud.width + s - 1) // s)
+    above = above[~_on_walls(points[above], cell[above], grid_shape, ground.plane, settings)]
+    image = None if cloud.colors is None else _gray(cloud)
+    people, rejected = [], []
+    if len(above) >= settings.min_voxels:
+        for members in _pieces(points[above], height[above], ground.plane, settings):
+            found = _candidate(
+                points[above[members]],
+                height[above[members]],
+                index[above[members]],
+                cloud.width,
+                ground.plane,
+                image,
+                settings,
+            )
+            if found is not None:
+                (people if _confirmed(found, settings) else rejected).append(found)
+    people.sort(key=lambda p: p.centroid[2])
+    return PeopleScene(ground, tuple(people), tuple(rejected))
+
+
+def _ground(points: np.ndarray, prior: GroundPrior, settings: PeopleSettings) -> Ground:
+    """The fitted floor, or the assumed one when none is in view (see the module's text)."""
+    up = np.asarray(prior.normal, dtype=np.float64)
+    up /= np.linalg.norm(up)
+    rise = points @ up  # height along the expected up, up to a constant
+    if prior.height_m is not None:
+        candidates = points[np.abs(rise + prior.height_m) < prior.height_tolerance_m]
+    else:
+        candidates = points[rise <= np.quantile(rise, settings.lowest_share)]
+    fit = SegmentSettings(
+        plane_threshold_m=settings.ground_band_m,
+        plane_iterations=settings.ground_iterations,
+        voxel_m=settings.clearance_m,
+        seed=settings.seed,
+    )
+    if len(candidates) >= 3:
+        try:
+            plane, _ = fit_plane(_thinned(candidates), fit, prior=(tuple(up), prior.max_tilt_deg))
+        except CloudError:
+            plane = None
+        if plane is not None:
+            on = int(np.count_nonzero(np.abs(plane.height(points)) < settings.ground_band_m))
+            if (
+                on >= settings.min_ground_share * len(points)
+                and plane.d >= settings.min_sensor_height_m
+                and np.dot(plane.normal, up) > 0
+            ):
+                return Ground(plane, True, on)
+    lowest = float(np.quantile(rise, 0.002))
+    return Ground(Plane(tuple(float(x) for x in up), -lowest), False, 0)
+
+
+def _thinned(points: np.ndarray, most: int = 5000) -> np.ndarray:
+    """Every k-th point, at most `most`: RANSAC needs no more to pin a plane down to well
+    below the noise, and fit_plane's random sample of many would cost a permutation."""
+    return points[:: max(1, len(points) // most)]
+
+
+def _on_walls(
+    points: np.ndarray,
+    cell: np.ndarray,
+    grid_shape: tuple[int, int],
+    ground: Plane,
+    settings: PeopleSettings,
+) -> np.ndarray:
+    """Mask of the points on walls: up to `walls` vertical planes facing the sensor, each
+    holding `min_wall_share` of the points, of which only the image regions wider than any
+    person (`max_width_m`) are wall (a plane also cuts through a person standing across
+    it; that cut is a region of its own, a person wide at most).
+
+    Without this a person near a wall joins it through the floor's noise at its foot, and
+    the wall's flat top falls into person-sized pieces at the height maxima.
+    """
+    import cv2
+
+    up = np.asarray(ground.normal)
+    facing = np.array([0.0, 0.0, -1.0])  # towards the sensor, along the floor
+    facing -= up * (facing @ up)
+    facing /= np.linalg.norm(facing)
+    across = _across(ground)
+    fit = SegmentSettings(
+        plane_threshold_m=settings.ground_band_m,
+        plane_iterations=settings.ground_iterations,
+        voxel_m=settings.clearance_m,
+        seed=settings.seed,
+    )
+    wall = np.zeros(len(points), bool)
+    for _ in range(settings.walls):
+        rest = np.flatnonzero(~wall)
+        if len(rest) < settings.min_wall_share * len(points):
+            break
+        try:
+            plane, _ = fit_plane(
+                _thinned(points[rest]), fit, prior=(tuple(facing), settings.wall_tilt_deg)
+            )
+        except CloudError:
+            break
+        if abs(np.dot(plane.normal, up)) > np.sin(np.radians(10)):
+            break  # not vertical: a table top, a slope
+        band = np.maximum(
+            settings.ground_band_m, settings.noise_sigmas * depth_sigma(points[rest, 2])
+        )
+        inliers = rest[np.abs(plane.height(points[rest])) < band]
+        if len(inliers) < settings.min_wall_share * len(points):
+            break
+        image = np.zeros(grid_shape, np.uint8)
+        image[cell[inliers, 0], cell[inliers, 1]] = 1
+        _, region = cv2.connectedComponents(image, connectivity=8)
+        region_of = region[cell[inliers, 0], cell[inliers, 1]]
+        flat = points[inliers] @ across
+        wide = np.zeros(region_of.max() + 1, bool)
+        for r in np.unique(region_of):
+            mine = flat[region_of == r]
+            wide[r] = np.ptp(mine, axis=0).max() > settings.max_width_m
+        if not wide.any():
+            break
+        wall[inliers[wide[region_of]]] = True
+    return wall
+
+
+def _pieces(
+    points: np.ndarray, height: np.ndarray, plane: Plane, settings: PeopleSettings
+) -> list[np.ndarray]:
+    """Indices of each cluster of the above-ground points, people side by side cut apart."""
+    from scipy.spatial import cKDTree
+
+    voxels = Voxels.of(points, settings.voxel_m)
+    centres = voxels.centres
+    pairs = cKDTree(centres).query_pairs(settings.cluster_tolerance_m, output_type="ndarray")
+    cluster = components(len(centres), pairs)
+    top = np.full(len(centres), -np.inf)
+    np.maximum.at(top, voxels.of_point, height)  # each voxel's highest point
+    flat = centres @ _across(plane)
+    order = np.argsort(cluster[voxels.of_point], kind="stable")
+    bounds = np.cumsum(np.bincount(cluster[voxels.of_point]))[:-1]
+    pieces = []
+    for members in np.split(order, bounds):
+        cells = np.unique(voxels.of_point[members])
+        if len(cells) < settings.min_voxels:
+            continue
+        part = _split_at_heads(flat[cells], top[cells], settings)
+        if part.max() > 0:
+            part = _join_at_waist(part, cells, pairs, top, settings)
+        piece_of_point = part[np.searchsorted(cells, voxels.of_point[members])]
+        pieces += [members[piece_of_point == k] for k in np.unique(part)]
+    return pieces
+
+
+def _split_at_heads(flat: np.ndarray, top: np.ndarray, settings: PeopleSettings) -> np.ndarray:
+    """Piece label of each voxel of one cluster: the nearest standing height maximum."""
+    from scipy.ndimage import maximum_filter
+
+    cell = settings.voxel_m
+    ij = np.floor((flat - flat.min(axis=0)) / cell).astype(np.int64)
+    grid = np.full(ij.max(axis=0) + 1, -np.inf)
+    np.maximum.at(grid, (ij[:, 0], ij[:, 1]), top)
+    size = 2 * int(round(settings.head_separation_m / cell)) + 1
+    peak = (grid == maximum_filter(grid, size=size, mode="constant", cval=-np.inf)) & (
+        grid >= settings.min_height_m
+    )
+    heads = np.argwhere(peak)
+    if len(heads) < 2:
+        return np.zeros(len(flat), dtype=np.int64)
+    centre = (heads + 0.5) * cell
+    local = ij * cell + cell / 2
+    nearest = np.argmin(((local[:, None, :] - centre[None]) ** 2).sum(axis=2), axis=1)
+    low = np.full(len(heads), np.inf)
+    np.minimum.at(low, nearest, top)  # a piece's lowest voxel top
+    # a voxel's top is its highest point, so a leg's voxels sit within a voxel of the floor
+    standing = low <= settings.stand_m
+    if standing.sum() < 2:
+        return np.zeros(len(flat), dtype=np.int64)
+    stands = np.flatnonzero(standing)
+    owner = stands[
+        np.argmin(((centre[:, None, :] - centre[None, stands]) ** 2).sum(axis=2), axis=1)
+    ]
+    return owner[nearest]
+
+
+def _join_at_waist(
+    part: np.ndarray,
+    cells: np.ndarray,
+    pairs: np.ndarray,
+    top: np.ndarray,
+    settings: PeopleSettings,
+) -> np.ndarray:
+    """Join the pieces of one cluster whose waists touch: the voxels at 40-65 % of the
+    lower piece's height, connected through that band alone. People standing side by side
+    touch at the shoulders or hands if at all; the halves of one person with both arms up
+    (two hands, two height maxima) share a waist."""
+    n = part.max() + 1
+    tall = np.zeros(n)
+    np.maximum.at(tall, part, top[cells])
+    low = tall.min()
+    local = np.full(len(top), -1)
+    local[cells] = np.arange(len(cells))
+    band = (top[cells] >= 0.4 * low) & (top[cells] <= 0.65 * low)
+    i, j = local[pairs[:, 0]], local[pairs[:, 1]]
+    keep = (i >= 0) & (j >= 0)
+    i, j = i[keep], j[keep]
+    keep = band[i] & band[j]
+    waist = components(len(cells), np.stack([i[keep], j[keep]], axis=1))
+    owner = np.arange(n)
+    for w in np.unique(waist[band]):
+        joined = np.unique(owner[part[band & (waist == w)]])
+        if len(joined) > 1:
+            owner[np.isin(owner, joined)] = joined[0]
+    return np.unique(owner, return_inverse=True)[1][part]
+
+
+def _across(plane: Plane) -> np.ndarray:
+    """Two unit vectors spanning the plane (3 x 2): ground-plane coordinates."""
+    normal = np.asarray(plane.normal)
+    return np.linalg.svd(np.eye(3) - np.outer(normal, normal))[0][:, :2]
+
+
+def _candidate(
+    points: np.ndarray,
+    height: np.ndarray,
+    index: np.ndarray,
+    width: int,
+    plane: Plane,
+    image: np.ndarray | None,
+    settings: PeopleSettings,
+) -> Person | None:
+    """The person this piece would be, or None when its size or shape is no person's."""
+    if (
+        len(points) * settings.stride**2 < settings.min_pixels
+        or height.max() < settings.min_height_m
+    ):
+        return None
+    top = float(np.quantile(height, 0.995))
+    if not settings.min_height_m <= top <= settings.max_height_m:
+        return None
+    flat = points @ _across(plane)
+    spread = np.ptp(np.quantile(flat, [0.02, 0.98], axis=0), axis=0)
+    if not settings.min_width_m <= spread.max() <= settings.max_width_m:
+        return None
+    sample = points[:: max(1, len(points) // 2000)]
+    thinnest = np.linalg.svd(sample - sample.mean(axis=0), compute_uv=False)[-1]
+    # a flat thing is as thick as the noise: flat_m (+- a sigma) more than the noise's
+    noise = float(depth_sigma(np.median(sample[:, 2])))
+    if thinnest / np.sqrt(len(sample)) < settings.flat_m / 2 + noise:
+        return None
+    normal = np.asarray(plane.normal)
+    centroid = points.mean(axis=0)
+    ground_point = centroid - normal * plane.height(centroid[None])[0]
+    crown, head = _head(flat, height, settings)
+    u, v = index % width, index // width
+    box = Box(float(u.min()), float(v.min()), float(u.max() + 1), float(v.max() + 1))
+    head_box = Box(
+        float(u[head].min()),
+        float(v[head].min()),
+        float(u[head].max() + 1),
+        float(v[head].max() + 1),
+    )
+    score = None if image is None else hog_score(image, box)
+    confidence = 0.5 if score is None else float(1 / (1 + np.exp(-2 * score)))
+    return Person(
+        tuple(float(x) for x in ground_point),
+        tuple(float(x) for x in centroid),
+        crown,
+        box,
+        tuple(float(x) for x in points[head].mean(axis=0)),
+        head_box,
+        confidence,
+        score,
+        bool(height.min() <= settings.stand_m),
+        index,
+    )
+
+
+def _head(
+    flat: np.ndarray, height: np.ndarray, settings: PeopleSettings
+) -> tuple[float, np.ndarray]:
+    """The top of the head and the mask of the head's points.
+
+    The head is the highest of the height maxima (on a `voxel_m` grid over the ground,
+    the highest within half `head_m`: a hand raised beside the head is not to hide it) with
+    a body under it: at least half as many points within
+    `head_m` across and twice `head_m` down as the maximum with the most. A raised hand is
+    higher but has only a forearm under it; a shoulder has as much body under it as the
+    head but is lower; and a leaning person's head is off the body's axis, so neither the
+    highest point nor the top over the median would do.
+    """
+    from scipy.ndimage import maximum_filter
+
+    cell = settings.voxel_m
+    ij = np.floor((flat - flat.min(axis=0)) / cell).astype(np.int64)
+    grid = np.full(ij.max(axis=0) + 1, -np.inf)
+    np.maximum.at(grid, (ij[:, 0], ij[:, 1]), height)
+    size = 2 * int(round(settings.head_m / 2 / cell)) + 1
+    peaks = np.argwhere(
+        np.isfinite(grid) & (grid == maximum_filter(grid, size=size, mode="constant", cval=-np.inf))
+    )
+    tops = grid[peaks[:, 0], peaks[:, 1]]
+    near = tops >= height.max() - 2 * settings.head_m
+    peaks, tops = peaks[near], tops[near]
+    unders = []
+    for peak, top in zip(peaks, tops, strict=True):
+        around = np.linalg.norm(flat - ((peak + 0.5) * cell + flat.min(axis=0)), axis=1)
+        unders.append((around < settings.head_m) & (height >= top - 2 * settings.head_m))
+    counts = np.array([u.sum() for u in unders])
+    best = int(np.argmax(np.where(counts >= counts.max() / 2, tops, -np.inf)))
+    crown = float(np.quantile(height[unders[best]], 0.99))
+    return crown, unders[best] & (height >= crown - settings.head_m)
+
+
+def _confirmed(person: Person, settings: PeopleSettings) -> bool:
+    """HOG's word, with the benefit of the doubt (`hog_threshold` below the detector's own
+    boundary, 0) for a person standing on the ground: depth has already vouched for their
+    height and width. A piece floating above the ground (a coat on a hook, or a person
+    behind a table) must pass the detector's own boundary."""
+    if person.hog_score is None:
+        return True
+    return person.hog_score >= (settings.hog_threshold if person.standing else 0.0)
+
+
+def _gray(cloud: Cloud) -> np.ndarray:
+    import cv2
+
+    rgb = cloud.colors.reshape(cloud.height, cloud.width, 3)
+    return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+
+
+_HOG = None
+
+
+def hog_score(gray: np.ndarray, box: Box) -> float:
+    """The best score of OpenCV's default people detector (Dalal-Triggs HOG + linear SVM)
+    over windows around `box`, scaled so the person spans the window's 96 of 128 rows; 0 is
+    the detector's own decision boundary."""
+    import cv2
+
+    global _HOG
+    if _HOG is None:
+        _HOG = cv2.HOGDescriptor()
+        _HOG.setSVMDetector(cv2.HOGDescriptor_getDefaultPeopleDetector())
+    scale = 96.0 / max(box.height, 1.0)
+    # the window's 16-pixel margin around the person, and 8 more for the window to slide
+    margin_y, half_w = 24 / scale, max(box.width / 2 + 16 / scale, 40 / scale)
+    cx = (box.x1 + box.x2) / 2
+    x1, x2 = int(np.floor(cx - half_w)), int(np.ceil(cx + half_w))
+    y1, y2 = int(np.floor(box.y1 - margin_y)), int(np.ceil(box.y2 + margin_y))
+    h, w = gray.shape
+    pad = cv2.copyMakeBorder(
+        gray[max(y1, 0) : min(y2, h), max(x1, 0) : min(x2, w)],
+        max(-y1, 0),
+        max(y2 - h, 0),
+        max(-x1, 0),
+        max(x2 - w, 0),
+        cv2.BORDER_REPLICATE,
+    )
+    size = (max(64, round(pad.shape[1] * scale)), max(128, round(pad.shape[0] * scale)))
+    crop = cv2.resize(pad, size, interpolation=cv2.INTER_AREA)
+    _, weights = _HOG.detect(crop, hitThreshold=-10.0, winStride=(8, 8))
+    return float(np.max(weights)) if len(weights) else -10.0

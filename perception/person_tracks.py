@@ -1,0 +1,100 @@
+"""Person tracks over frames with ids: Starke et al.'s cluster filter (their alg. III.1).
+
+The reference gives the filter's parameters (kmin = 5, kmax = 10, v = 2.5, v' = 1.5,
+c = -1.5, c' = -3.0); this is our reading of how they act, parallel to their face filter
+(alg. III.2, perception/face_filter.py):
+
+- each frame's people are matched to the tracks one to one by the Hungarian method on the
+  distance between ground points, within `gate_m`;
+- a matched track's count k rises by v when the detection was confirmed by the classifier
+  (HOG) and by v' when depth alone vouched for it (no colour); it is capped at kmax;
+- a track that misses falls by c while it is true (k >= kmin: a person hidden for a few
+  frames is kept) and by c' while it is still tentative, so a passing false detection dies
+  fast; a track at k <= 0 is dropped;
+- an unmatched detection starts a track with k = v (or v');
+- a track is reported (`true_tracks`) while k >= kmin: two confirmed frames in a row.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from perception.people_depth import Person
+
+
+@dataclass(frozen=True)
+class ClusterFilterSettings:
+    kmin: float = 5.0
+    kmax: float = 10.0
+    v: float = 2.5
+    v_depth_only: float = 1.5  # v'
+    c: float = -1.5
+    c_tentative: float = -3.0  # c'
+    gate_m: float = 0.6  # a walking person moves 5 cm a frame at 30 Hz
+
+
+@dataclass(frozen=True)
+class PersonTrack:
+    """A tracked person: a stable id, the count k, the latest detection (None on a miss)."""
+
+    id: int
+    k: float
+    person: Person
+    seen: bool
+
+
+class PersonTracks:
+    """The cluster filter. `step(people)` once a frame; `tracks_` are all live tracks,
+    `true_tracks()` the reported ones."""
+
+    def __init__(self, settings: ClusterFilterSettings | None = None) -> None:
+        self.settings = settings or ClusterFilterSettings()
+        self.tracks_: list[PersonTrack] = []
+        self._next_id = 1
+
+    def step(self, people: tuple[Person, ...] | list[Person]) -> list[PersonTrack]:
+        """Update with one frame's people; returns the true tracks."""
+        s = self.settings
+        pairs = self._assign(people)
+        matched = {t: d for t, d in pairs}
+        kept = []
+        for t, track in enumerate(self.tracks_):
+            if t in matched:
+                person = people[matched[t]]
+                k = min(track.k + self._gain(person), s.kmax)
+                kept.append(PersonTrack(track.id, k, person, True))
+                continue
+            k = track.k + (s.c if track.k >= s.kmin else s.c_tentative)
+            if k > 0:
+                kept.append(PersonTrack(track.id, k, track.person, False))
+        used = set(matched.values())
+        for d, person in enumerate(people):
+            if d not in used:
+                kept.append(PersonTrack(self._next_id, self._gain(person), person, True))
+                self._next_id += 1
+        self.tracks_ = kept
+        return self.true_tracks()
+
+    def true_tracks(self) -> list[PersonTrack]:
+        return [t for t in self.tracks_ if t.k >= self.settings.kmin]
+
+    def _gain(self, person: Person) -> float:
+        return self.settings.v if person.hog_score is not None else self.settings.v_depth_only
+
+    def _assign(self, people) -> list[tuple[int, int]]:
+        if not self.tracks_ or not len(people):
+            return []
+        from scipy.optimize import linear_sum_assignment
+
+        old = np.array([t.person.ground_point for t in self.tracks_])
+        new = np.array([p.ground_point for p in people])
+        distance = np.linalg.norm(old[:, None] - new[None], axis=2)
+        cost = np.where(distance <= self.settings.gate_m, distance, 1e6)
+        rows, cols = linear_sum_assignment(cost)
+        return [
+            (int(r), int(c))
+            for r, c in zip(rows, cols, strict=True)
+            if distance[r, c] <= self.settings.gate_m
+        ]
