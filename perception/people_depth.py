@@ -231,9 +231,9 @@ def _ground(points: np.ndarray, prior: GroundPrior, settings: PeopleSettings) ->
         if plane is not None:
             on = int(np.count_nonzero(np.abs(plane.height(points)) < settings.ground_band_m))
             if (
-                on >= settings.min_ground_share * len(points)
+                np.dot(plane.normal, up) >= np.cos(np.radians(prior.max_tilt_deg))
+                and on >= settings.min_ground_share * len(points)
                 and plane.d >= settings.min_sensor_height_m
-                and np.dot(plane.normal, up) > 0
             ):
                 return Ground(plane, True, on)
     lowest = float(np.quantile(rise, 0.002))
@@ -277,7 +277,7 @@ def _on_walls(
     wall = np.zeros(len(points), bool)
     for _ in range(settings.walls):
         rest = np.flatnonzero(~wall)
-        if len(rest) < settings.min_wall_share * len(points):
+        if len(rest) < max(settings.min_voxels, settings.min_wall_share * len(points)):
             break
         try:
             plane, _ = fit_plane(
@@ -428,9 +428,9 @@ def _candidate(
         return None
     sample = points[:: max(1, len(points) // 2000)]
     thinnest = np.linalg.svd(sample - sample.mean(axis=0), compute_uv=False)[-1]
-    # a flat thing is as thick as the noise: flat_m (+- a sigma) more than the noise's
+    # a flat thing is as thick as the noise: less than flat_m (+- a sigma) beside it
     noise = float(depth_sigma(np.median(sample[:, 2])))
-    if thinnest / np.sqrt(len(sample)) < settings.flat_m / 2 + noise:
+    if thinnest / np.sqrt(len(sample)) < np.hypot(settings.flat_m / 2, noise):
         return None
     normal = np.asarray(plane.normal)
     centroid = points.mean(axis=0)

@@ -5,7 +5,8 @@ legs and torso, a sphere for the head) or flat patches on the wall (posters). Th
 stands `sensor_height_m` above the floor, pitched down by `tilt_deg`, and sees the room
 through a `geometry.Pinhole`; depth gets a Kinect's axial noise
 (perception/people_depth.py `depth_sigma`). The points come back in the sensor frame
-(x right, y down, z forward) as an organised `Cloud`, with colours if asked for.
+(x right, y down, z forward) as an organised `Cloud`, with colours if asked for and
+labels: k + 1 where figure k is seen, else 0.
 """
 
 from __future__ import annotations
@@ -80,7 +81,8 @@ def render(room: Room, camera: Pinhole | None = None, seed: int = 0, colors: boo
             hit = np.where(inside, hit, np.inf)
             grey = np.where(hit <= t, 40.0, grey)
             t = np.minimum(t, hit)
-    for figure in room.figures:
+    label = np.zeros(x.shape, np.uint32)
+    for k, figure in enumerate(room.figures):
         body_top = figure.height_m - 0.22
         hit = _cylinder(
             level, figure.x, figure.z, figure.width_m / 2, room.sensor_height_m, body_top
@@ -88,11 +90,13 @@ def render(room: Room, camera: Pinhole | None = None, seed: int = 0, colors: boo
         centre = np.array([figure.x, room.sensor_height_m - figure.height_m + 0.11, figure.z])
         hit = np.minimum(hit, _sphere(level, centre, 0.11))
         grey = np.where(hit < t, float(figure.grey), grey)
+        label = np.where(hit < t, k + 1, label)
         t = np.minimum(t, hit)
     for bx, bh, bz, sx, sh, sz in room.blocks:
         centre = np.array([bx, room.sensor_height_m - bh, bz])
         hit = _block(level, centre, np.array([sx, sh, sz]) / 2)
         grey = np.where(hit < t, 90.0, grey)
+        label = np.where(hit < t, 0, label)
         t = np.minimum(t, hit)
     z = t  # along the sensor's ray of z = 1: t is the depth
     finite = np.isfinite(z)
@@ -103,7 +107,9 @@ def render(room: Room, camera: Pinhole | None = None, seed: int = 0, colors: boo
     if colors:
         noise = rng.normal(0, 8, grey.shape)
         rgb = np.clip(grey + noise, 0, 255).astype(np.uint8).reshape(-1, 1).repeat(3, axis=1)
-    return Cloud(points.astype(np.float32), rgb, width=camera.width, height=camera.height)
+    return Cloud(
+        points.astype(np.float32), rgb, label.ravel(), width=camera.width, height=camera.height
+    )
 
 
 def _cylinder(
