@@ -31,6 +31,7 @@ import hmac
 import ipaddress
 import json
 import logging
+import math
 import re
 import secrets
 import socket
@@ -52,6 +53,7 @@ DEFAULT_HOST, DEFAULT_PORT = "127.0.0.1", 8080
 REQUEST_TIMEOUT_S = 10.0  # a client that sends or reads nothing cannot hold a thread for long
 STREAM_FPS = 15.0  # the view needs no more, and each frame costs an encode
 MAX_STREAMS = 4  # open views at once; more would only take threads from the robot
+MAX_CONNECTIONS = 32  # at once, each a thread beside the robot's; more are closed unheard
 BOUNDARY = "evaframe"
 MAX_BODY = 4096
 LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1"}
@@ -236,6 +238,32 @@ class _Server(ThreadingHTTPServer):
     daemon_threads = False  # so stop() can wait for them: no thread outlives the dashboard
     block_on_close = True
     dashboard: Dashboard
+
+    def __init__(self, *args, **kwargs):
+        self._slots = threading.BoundedSemaphore(MAX_CONNECTIONS)
+        self._last_full_warning = -math.inf
+        super().__init__(*args, **kwargs)
+
+    def process_request(self, request, client_address) -> None:
+        """A thread per connection, up to MAX_CONNECTIONS: a flood of connections (anyone on
+        the machine can open them, token or not) must not take threads without bound."""
+        if not self._slots.acquire(blocking=False):
+            now = time.monotonic()
+            if now - self._last_full_warning > 10.0:  # one line, not one per connection
+                self._last_full_warning = now
+                log.warning(
+                    "dashboard: %d connections are open; closing new ones until some end",
+                    MAX_CONNECTIONS,
+                )
+            self.shutdown_request(request)
+            return
+        super().process_request(request, client_address)
+
+    def process_request_thread(self, request, client_address) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self._slots.release()
 
     def server_bind(self) -> None:
         # HTTPServer would look up the host's full name: a DNS wait on an offline robot.

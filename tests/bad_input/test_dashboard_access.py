@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 from test_dashboard import Client, get, post_command, printed_url
 
-from app.dashboard import REQUEST_TIMEOUT_S, Dashboard, DashboardError
+from app.dashboard import MAX_CONNECTIONS, REQUEST_TIMEOUT_S, Dashboard, DashboardError
 from app.status import Person, StatusBoard, thumbnail
 from hardware.protocols import Frame
 
@@ -108,7 +108,7 @@ def test_loopback_without_the_token_is_401_and_no_command_reaches_the_board(dash
     for wrong in [
         {"Authorization": "Bearer not-the-token-1234567"},
         {"Authorization": "Bearer " + " " * 16},
-        {"Cookie": f"{dash.cookie}={dash.token[:-1]}x"},
+        {"Cookie": f"{dash.cookie}={dash.token[:-1]}{'y' if dash.token[-1] == 'x' else 'x'}"},
         {"Cookie": f"eva_token_{dash.port + 1}={dash.token}"},  # another port's cookie name
     ]:
         assert status_of(dash, "stream.mjpg", wrong) == 401, wrong
@@ -283,6 +283,29 @@ def test_a_client_that_sends_nothing_is_closed_and_frees_its_thread(board, caplo
     dash.stop()  # waits for every request thread: it returns, so none is held
     assert threading.active_count() == threads
     assert dashboard_warnings(caplog) == []  # an idle client is no error to report
+
+
+def test_a_flood_of_idle_connections_takes_at_most_max_connections_threads(board, caplog):
+    """Anyone on the machine can open connections, token or not: beyond MAX_CONNECTIONS
+    they are closed at once, said in one line, and the dashboard answers again after."""
+    threads = threading.active_count()
+    dash = Dashboard(board, port=0).start()
+    idle = [socket.create_connection(("127.0.0.1", dash.port)) for _ in range(MAX_CONNECTIONS)]
+    try:
+        extra = [socket.create_connection(("127.0.0.1", dash.port)) for _ in range(8)]
+        for s in extra:
+            s.settimeout(5)
+            assert s.recv(1) == b""  # closed unheard, not given a thread
+            s.close()
+        assert threading.active_count() <= threads + 1 + MAX_CONNECTIONS  # + the server's
+        warned = [r for r in dashboard_warnings(caplog) if "are open" in r.getMessage()]
+        assert len(warned) == 1
+    finally:
+        for s in idle:
+            s.close()
+    assert Client(dash).get("api/status")[0] == 200  # their threads ended: room again
+    dash.stop()
+    assert threading.active_count() == threads
 
 
 def test_a_non_ascii_request_line_is_answered_without_a_traceback(dash, capfd, caplog):
