@@ -131,6 +131,7 @@ def build(
     add_objects(built.robot, config, data, built.world is not None)
     if built.world is not None and isinstance(built.robot.depth, SimulatedDepthCamera):
         built.world.table = built.robot.depth.scene  # the colour camera sees the same table
+        built.robot.depth.world = built.world  # and the depth camera the room and the people
     built.robot.people = People(FaceDB(faces or data), face_settings(config))
     built.robot.language = config.speech.language
     return built

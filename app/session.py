@@ -204,10 +204,9 @@ class Session:
         if self.chart.state_id != self._listening_state:
             self._listening_state = self.chart.state_id  # a new state may allow other words
             self._listening()
-        typed = self.status.due(now) if self.status is not None else ()
+        sent = self.status.due_with_source(now) if self.status is not None else ()
         for source, (t, command) in itertools.chain(
-            (("script", item) for item in self.schedule.due(now)),
-            (("typed", item) for item in typed),
+            (("script", item) for item in self.schedule.due(now)), sent
         ):
             if self.chart.is_terminated:
                 return

@@ -235,8 +235,9 @@ class StatusBoard:
 
     # -- typed commands, from the dashboard to the session -------------------------------
 
-    def submit(self, text: str) -> str:
-        """Queue a typed command for the session; the cleaned text, or ValueError saying why."""
+    def submit(self, text: str, source: str = "typed") -> str:
+        """Queue a command for the session; the cleaned text, or ValueError saying why.
+        `source` is who sent it ("typed" on the dashboard, "ros"), as reports show it."""
         if not isinstance(text, str):
             raise ValueError("command: expected text")
         items = list(iter_commands([text], "command"))
@@ -250,7 +251,7 @@ class StatusBoard:
             raise ValueError("command: the session has ended")
         cleaned = items[0].text
         try:
-            self._typed.put_nowait(cleaned)
+            self._typed.put_nowait((cleaned, source))
         except queue.Full:
             raise ValueError(
                 f"command: {MAX_PENDING} commands are already waiting; try again shortly"
@@ -258,13 +259,18 @@ class StatusBoard:
         return cleaned
 
     def due(self, now: float) -> Iterator[tuple[float, TimedCommand]]:
-        """The typed commands waiting, as a schedule's `due` gives them: (now, command)."""
+        """The commands waiting, as a schedule's `due` gives them: (now, command)."""
+        for _, item in self.due_with_source(now):
+            yield item
+
+    def due_with_source(self, now: float) -> Iterator[tuple[str, tuple[float, TimedCommand]]]:
+        """The commands waiting and who sent each: (source, (now, command))."""
         while True:
             try:
-                text = self._typed.get_nowait()
+                text, source = self._typed.get_nowait()
             except queue.Empty:
                 return
-            yield now, TimedCommand(now, text, 0)
+            yield source, (now, TimedCommand(now, text, 0))
 
     # -- read by the dashboard -----------------------------------------------------------
 

@@ -374,3 +374,13 @@ def test_thumbnail_rejects_what_is_no_image():
 def _frame(index: int) -> Frame:
     image = np.full((480, 640, 3), index % 255, np.uint8)
     return Frame(t=index / 30.0, image=image, index=index)
+
+
+def test_a_typed_command_is_reported_with_its_source():
+    board = StatusBoard()
+    board.submit("follow me")
+    board.submit("stop", source="ros")
+    assert [(s, c.text) for s, (_, c) in board.due_with_source(1.0)] == [
+        ("typed", "follow me"),
+        ("ros", "stop"),
+    ]

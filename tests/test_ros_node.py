@@ -104,9 +104,9 @@ def test_a_malformed_command_is_refused_with_its_reason_and_a_good_one_is_queued
     deadline = time.monotonic() + 3
     due = []
     while not due and time.monotonic() < deadline:
-        due = [command.text for _, command in board.due(0.0)]
+        due = [(source, command.text) for source, (_, command) in board.due_with_source(0.0)]
         time.sleep(0.02)
-    assert due == ["follow me"]
+    assert due == [("ros", "follow me")]  # the session's reports say who sent it
 
 
 @pytest.mark.parametrize(

@@ -314,7 +314,7 @@ class RosInterface:
         # Not a String: the note that a writer has gone (cyclonedds' InvalidSample).
         for sample in (s for s in reader.take(N=20) if isinstance(s, self._m.String)):
             try:
-                self.board.submit(sample.data)
+                self.board.submit(sample.data, source="ros")
             except ValueError as err:
                 self._refuse("command", sample.data, str(err))
 
