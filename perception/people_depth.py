@@ -2,31 +2,43 @@
 
 Munaro et al.'s cascade, on a depth camera's grid:
 
-1. every `stride`-th pixel of the grid (a 640x480 cloud is read as 320x240: a person
-   keeps thousands of points, and the whole pipeline fits a 30 Hz frame);
+1. every `stride`-th pixel of the grid (a 640x480 cloud is read as 214x160: a person 3 m
+   away keeps several hundred points, and the whole pipeline fits a 30 Hz frame);
 2. the ground plane by RANSAC (perception/segmentation.py `fit_plane`), restricted to
-   normals near the expected "up" and to the lowest points along it. The expected up is
-   the camera's -y axis unless a `GroundPrior` (from the head's pose) says otherwise;
-   a prior height keeps only points near the expected floor. A floor that is not in view
-   (fewer than `min_ground_share` of the points on it, or closer to the sensor than
-   `min_sensor_height_m`) is not fitted: it is *assumed* perpendicular to the expected
-   up, just below the lowest measured point, so heights are then each cluster's height
-   above the lowest thing in view (its own extent when it is the lowest), and
+   normals within `max_tilt_deg` of the expected "up" and to the lowest points along it.
+   The expected up is the camera's -y axis unless a `GroundPrior` (from the head's pose)
+   says otherwise; a prior height keeps only points near the expected floor. A floor that
+   is not in view (fewer than `min_ground_share` of the points on it, closer to the sensor
+   than `min_sensor_height_m`, or tilted beyond the prior's angle) is not fitted: it is
+   *assumed* perpendicular to the expected up, just below the lowest measured point, so
+   heights are then each cluster's height above the lowest thing in view (its own extent
+   when it is the lowest: a man's head and shoulders close to the sensor), and
    `Ground.fitted` says so;
-3. what lies between `clearance_m` and `max_height_m` above the ground goes on a
-   `voxel_m` grid and falls into Euclidean clusters (`cluster_tolerance_m`);
-4. a cluster is split at its height maxima (Munaro's sub-clustering): cells that are the
+3. walls go: vertical planes facing the sensor whose image regions are wider than any
+   person (a person near a wall joins it through the floor's noise at their feet);
+4. what lies above the floor (by `clearance_m` or `noise_sigmas` of the depth noise there,
+   `depth_sigma`) and below `max_height_m` goes on a `voxel_m` grid and falls into
+   Euclidean clusters (`cluster_tolerance_m`);
+5. a cluster is split at its height maxima (Munaro's sub-clustering): cells that are the
    highest within `head_separation_m` on the ground plane are head candidates, and each
    voxel joins the nearest; a piece that does not reach down to within `stand_m` of the
-   ground (a raised arm, a hand) joins the nearest piece that does, so only people
-   standing side by side are cut apart;
-5. a piece is a person candidate when it is `min_height_m`-`max_height_m` high (crouching
-   people included: Starke's 0.5-2.5 m), `min_width_m`-`max_width_m` wide on the ground
-   and not flat (a poster, a door: less than `flat_m` thick across its thinnest axis);
-6. OpenCV's default HOG people detector scores the colour region of the candidate
-   (`hog_score`); a person is reported when the score passes `hog_threshold`, and
-   `confidence` is the logistic of the score. Without colour the depth test alone
-   decides (confidence 0.5).
+   ground (a raised arm, a hand) joins the nearest piece that does, and pieces whose
+   waists touch are one person (both arms up), so only people side by side are cut apart;
+6. a piece is a person candidate when it covers `min_pixels`, is `min_height_m` to
+   `max_height_m` high (crouching people included: Starke's 0.5-2.5 m), `min_width_m` to
+   `max_width_m` wide on the ground and not flat (a poster, a door, a strip of wall: no
+   thicker across its thinnest axis than `flat_m` beside the depth noise);
+7. the head is the top of the highest height maximum with a body under it (`_head`): the
+   person's height is its crown above the ground, not a raised hand's;
+8. OpenCV's default HOG people detector scores the colour region of the candidate
+   (`hog_score`, 0 its own decision boundary); a person standing on the ground is
+   reported from `hog_threshold` up, one floating above it (a coat on a hook; a person
+   behind a table) from 0. `confidence` is the logistic of twice the score. Without
+   colour the depth tests alone decide (confidence 0.5).
+
+The thresholds were set on the rendered rooms of perception/people_scenes.py and the
+uc3m frames (../shared/data/people_rgbd/); there is no separate development set, so the
+figures measured on those frames (README) are not those of unseen data.
 
 Everything is in the sensor frame (x right, y down, z forward, metres).
 """
@@ -62,7 +74,7 @@ class PeopleSettings:
 
     stride: int = 3
     ground_band_m: float = 0.05  # RANSAC inlier band: Kinect noise at 3-4 m
-    ground_iterations: int = 200
+    ground_iterations: int = 100  # the lowest points are mostly floor: few hypotheses do
     lowest_share: float = 0.35  # the ground is looked for among this share of lowest points
     min_ground_share: float = 0.03
     min_sensor_height_m: float = 0.3
@@ -82,7 +94,7 @@ class PeopleSettings:
     min_width_m: float = 0.15
     max_width_m: float = 1.6
     flat_m: float = 0.03
-    head_m: float = 0.25  # a head is the top this much of a person, over the body's axis
+    head_m: float = 0.25  # a head is the top this much of a person, and about as wide
     hog_threshold: float = -0.5
     seed: int = 0
 
@@ -217,12 +229,7 @@ def _ground(points: np.ndarray, prior: GroundPrior, settings: PeopleSettings) ->
         candidates = points[np.abs(rise + prior.height_m) < prior.height_tolerance_m]
     else:
         candidates = points[rise <= np.quantile(rise, settings.lowest_share)]
-    fit = SegmentSettings(
-        plane_threshold_m=settings.ground_band_m,
-        plane_iterations=settings.ground_iterations,
-        voxel_m=settings.clearance_m,
-        seed=settings.seed,
-    )
+    fit = _ransac(settings)
     if len(candidates) >= 3:
         try:
             plane, _ = fit_plane(_thinned(candidates), fit, prior=(tuple(up), prior.max_tilt_deg))
@@ -238,6 +245,16 @@ def _ground(points: np.ndarray, prior: GroundPrior, settings: PeopleSettings) ->
                 return Ground(plane, True, on)
     lowest = float(np.quantile(rise, 0.002))
     return Ground(Plane(tuple(float(x) for x in up), -lowest), False, 0)
+
+
+def _ransac(settings: PeopleSettings) -> SegmentSettings:
+    """fit_plane's settings for floors and walls: a band as wide as the noise at 3-4 m."""
+    return SegmentSettings(
+        plane_threshold_m=settings.ground_band_m,
+        plane_iterations=settings.ground_iterations,
+        voxel_m=settings.clearance_m,
+        seed=settings.seed,
+    )
 
 
 def _thinned(points: np.ndarray, most: int = 5000) -> np.ndarray:
@@ -268,12 +285,7 @@ def _on_walls(
     facing -= up * (facing @ up)
     facing /= np.linalg.norm(facing)
     across = _across(ground)
-    fit = SegmentSettings(
-        plane_threshold_m=settings.ground_band_m,
-        plane_iterations=settings.ground_iterations,
-        voxel_m=settings.clearance_m,
-        seed=settings.seed,
-    )
+    fit = _ransac(settings)
     wall = np.zeros(len(points), bool)
     for _ in range(settings.walls):
         rest = np.flatnonzero(~wall)
@@ -327,6 +339,9 @@ def _pieces(
     for members in np.split(order, bounds):
         cells = np.unique(voxels.of_point[members])
         if len(cells) < settings.min_voxels:
+            continue
+        if np.ptp(flat[cells], axis=0).max() < settings.head_separation_m:
+            pieces.append(members)  # too narrow for two people side by side
             continue
         part = _split_at_heads(flat[cells], top[cells], settings)
         if part.max() > 0:
