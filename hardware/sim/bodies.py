@@ -28,6 +28,11 @@ LEG_APART_M = 0.2  # between the legs' axes
 HIPS_SHARE = 0.48  # hips above the floor as a share of the height
 
 
+def room_rng(seed: int) -> np.random.Generator:
+    """The random stream a seed's room is drawn and painted from."""
+    return np.random.default_rng([seed, 0x9A7])
+
+
 @dataclass(frozen=True)
 class Room:
     """The room's box around the head: walls at these distances in front, behind, to
@@ -43,9 +48,13 @@ class Room:
 
     @classmethod
     def of_seed(cls, seed: int) -> Room:
-        """The room hardware.sim.panorama.make_panorama(seed) paints: its painter's first
-        six draws (tests/test_sim_people_depth.py holds the two to each other)."""
-        rng = np.random.default_rng([seed, 0x9A7])
+        """The room hardware.sim.panorama.make_panorama(seed) paints."""
+        return cls.draw(room_rng(seed))
+
+    @classmethod
+    def draw(cls, rng: np.random.Generator) -> Room:
+        """A room (the head off-centre in it, at the height of a table top): the first
+        draws of the room's painter, which then paints its walls from the same stream."""
         front, back = rng.uniform(3.0, 4.5), rng.uniform(2.2, 3.5)
         left, right = rng.uniform(2.2, 3.5), rng.uniform(2.2, 3.5)
         eye, ceiling = rng.uniform(1.1, 1.3), rng.uniform(2.5, 2.9)

@@ -18,6 +18,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from hardware.sim.bodies import Room, room_rng
+
 PX_PER_DEG = 11.0
 EL_MAX = 60.0  # the panorama covers elevations -EL_MAX..EL_MAX
 
@@ -44,7 +46,7 @@ class Panorama:
 @lru_cache(maxsize=4)
 def make_panorama(seed: int = 0) -> Panorama:
     """Build the room for this seed; cached, and the image is read-only, so share it freely."""
-    image = _RoomPainter(np.random.default_rng([seed, 0x9A7])).paint()
+    image = _RoomPainter(room_rng(seed)).paint()
     image.setflags(write=False)
     return Panorama(image)
 
@@ -66,11 +68,9 @@ class _RoomPainter:
         az = np.radians(180.0 - (np.arange(width) + 0.5) / PX_PER_DEG)
         el = np.radians(EL_MAX - (np.arange(height) + 0.5) / PX_PER_DEG)
         self.tan_el = np.tan(el).astype(np.float32)
-        # The head stands off-centre in the room, at the height of a table top.
-        front, back = rng.uniform(3.0, 4.5), rng.uniform(2.2, 3.5)
-        left, right = rng.uniform(2.2, 3.5), rng.uniform(2.2, 3.5)
-        self.eye = rng.uniform(1.1, 1.3)
-        self.ceiling = rng.uniform(2.5, 2.9)
+        room = Room.draw(rng)
+        front, back, left, right = room.front_m, room.back_m, room.left_m, room.right_m
+        self.eye, self.ceiling = room.floor_below_m, room.ceiling_m
         cos, sin = np.cos(az), np.sin(az)
         # Walls in counter-clockwise order (front, left, back, right); s runs counter-clockwise.
         with np.errstate(divide="ignore"):
