@@ -46,6 +46,7 @@ Everything is in the sensor frame (x right, y down, z forward, metres).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -333,13 +334,18 @@ def _pieces(
     top = np.full(len(centres), -np.inf)
     np.maximum.at(top, voxels.of_point, height)  # each voxel's highest point
     flat = centres @ _across(plane)
-    order = np.argsort(cluster[voxels.of_point], kind="stable")
-    bounds = np.cumsum(np.bincount(cluster[voxels.of_point]))[:-1]
+    of_point = cluster[voxels.of_point]
+    # only clusters with a person's share of voxels and pixels are looked at
+    n = cluster.max() + 1
+    big = (np.bincount(cluster, minlength=n) >= settings.min_voxels) & (
+        np.bincount(of_point, minlength=n) * settings.stride**2 >= settings.min_pixels
+    )
+    order = np.argsort(of_point, kind="stable")
+    groups = np.split(order, np.cumsum(np.bincount(of_point, minlength=n))[:-1])
     pieces = []
-    for members in np.split(order, bounds):
+    for c in np.flatnonzero(big):
+        members = groups[c]
         cells = np.unique(voxels.of_point[members])
-        if len(cells) < settings.min_voxels:
-            continue
         if np.ptp(flat[cells], axis=0).max() < settings.head_separation_m:
             pieces.append(members)  # too narrow for two people side by side
             continue
@@ -413,6 +419,7 @@ def _join_at_waist(
     return np.unique(owner, return_inverse=True)[1][part]
 
 
+@lru_cache(maxsize=4)  # one ground a frame, asked for by every piece
 def _across(plane: Plane) -> np.ndarray:
     """Two unit vectors spanning the plane (3 x 2): ground-plane coordinates."""
     normal = np.asarray(plane.normal)
