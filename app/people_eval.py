@@ -14,7 +14,7 @@ at least 0.3 (PASCAL-style, as Munaro et al. score), one to one by the Hungarian
   The stated heights do not change with pose (crouching frames keep 1.52 m), so a crouching
   person counts with the error of their crouch;
 - `ms_per_frame`: the mean time of `detect_people` (cloud to people, HOG included), files
-  read beforehand.
+  read beforehand and the first call's set-up left out.
 
 Known mask faults (../shared/data/people_rgbd/SOURCES.md): `depth/inside1`'s mask is empty
 although a man's head and shoulders fill the frame. Such a frame can be scored neither for
@@ -119,8 +119,13 @@ def score_frame(
     heights: dict[tuple[str, int], float],
     settings: PeopleSettings,
     name: str,
+    warm_up: bool = False,
 ) -> FrameResult:
+    """One frame scored; `warm_up` runs the detector once untimed first (imports, HOG's
+    set-up), so `ms` is the pipeline's cost alone."""
     cloud = cloud_from_depth(frame.depth_m, camera, frame.rgb)
+    if warm_up:
+        detect_people(cloud, settings=settings)
     start = time.perf_counter()
     scene = detect_people(cloud, settings=settings)
     ms = (time.perf_counter() - start) * 1000
@@ -177,7 +182,7 @@ def evaluate(
         except (FrameError, ValueError) as error:
             skipped.append(str(error))
             continue
-        results.append(score_frame(frame, cam, heights, settings, name))
+        results.append(score_frame(frame, cam, heights, settings, name, warm_up=not results))
     if not results:
         raise FrameError(f"{folder}: none of its {len(prefixes)} frames could be scored")
     ious = [v for r in results for v in r.mask_iou]
