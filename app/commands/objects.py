@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import os
 import sys
 import time
@@ -14,6 +12,7 @@ from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common, tell_left_out
 from app.cli_args import whole
+from app.json_out import emit, strict_json
 from app.paths import data_dir
 
 if TYPE_CHECKING:
@@ -166,7 +165,7 @@ def _classify(args: argparse.Namespace) -> int:
     answer = classify_cloud(cloud, object_model(args))
     if args.json:
         print(
-            _strict_json(
+            strict_json(
                 {
                     "label": answer.label,
                     "probability": answer.probability,
@@ -198,7 +197,7 @@ def _segment(args: argparse.Namespace) -> int:
         plane = {"normal": list(result.plane.normal), "d": result.plane.d}
         points = int(np.count_nonzero(result.labels == 0))
         print(
-            _strict_json(
+            strict_json(
                 {"plane": {**plane, "points": points}, "segments": segments, "front": front_index}
             )
         )
@@ -220,7 +219,7 @@ def _esf(args: argparse.Namespace) -> int:
     values = esf(cloud.points, EsfSettings(seed=args.seed))
     ms = (time.perf_counter() - start) * 1000
     if args.json:
-        print(_strict_json({"esf": values.tolist(), "points": len(cloud), "ms": ms}))
+        print(strict_json({"esf": values.tolist(), "points": len(cloud), "ms": ms}))
     else:
         print(" ".join(f"{v:.6g}" for v in values))
         print(f"{len(cloud)} points, {ms:.1f} ms", file=sys.stderr)
@@ -251,7 +250,7 @@ def _eval_segmentation(args: argparse.Namespace) -> int:
         raise ValueError(f"{args.clouds}: no PCD clouds with a 'label' field")
     mean_iou = float(np.mean(scores)) if scores else None  # clouds of a table alone
     result = {"clouds": clouds, "objects": len(scores), "mean_object_iou": mean_iou}
-    _emit(result, args.json)
+    emit(result, args.json)
     return 0
 
 
@@ -322,7 +321,7 @@ def _eval_objects(args: argparse.Namespace) -> int:
         )
     if args.plot:
         confusion_plot(runs[0][3], classes, args.plot)
-    _emit(result, args.json)
+    emit(result, args.json)
     return 0
 
 
@@ -420,29 +419,6 @@ def confusion_plot(pairs, classes: list[str], path: str) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
-
-
-def _strict_json(value: object, **kwargs) -> str:
-    """`value` as JSON that every parser reads: a figure that is not a finite number (the
-    mean of nothing) is null, never NaN or Infinity."""
-    return json.dumps(_finite(value), allow_nan=False, **kwargs)
-
-
-def _finite(value: object) -> object:
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: _finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_finite(v) for v in value]
-    return value
-
-
-def _emit(result: dict, path: str | None) -> None:
-    text = _strict_json(result, indent=2)
-    if path:
-        Path(path).write_text(text + "\n")
-    print(text)
 
 
 def cloud_of(frame: DepthFrame) -> Cloud:

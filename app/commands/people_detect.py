@@ -115,9 +115,9 @@ def _detect(args: argparse.Namespace) -> int:
         "fitted": scene.ground.fitted,
     }
     if args.json:
-        from app.commands.objects import _strict_json
+        from app.json_out import strict_json
 
-        print(_strict_json({"ground": ground, "people": people}))
+        print(strict_json({"ground": ground, "people": people}))
         return 0
     how = "fitted" if scene.ground.fitted else "assumed (no floor in view)"
     print(f"ground {how}: sensor {scene.ground.plane.d:.2f} m above it; {len(people)} people")
@@ -148,7 +148,7 @@ def person_json(person) -> dict:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from app.commands.objects import _emit
+    from app.json_out import emit
     from app.people_eval import count_errors, evaluate, plot
 
     skipped: list[str] = []
@@ -165,7 +165,7 @@ def _eval(args: argparse.Namespace) -> int:
             tell_left_out(left, args.counts)
     if args.plot:
         plot(results, args.plot)
-    _emit(summary, args.json)
+    emit(summary, args.json)
     return 0
 
 
@@ -195,9 +195,9 @@ def _bench(args: argparse.Namespace) -> int:
         f"p95 {p95:.1f} ms ({p95 / TARGET_MS:.2f} x target {TARGET_MS:g} ms; below 1 meets it)"
     )
     if args.json:
-        from app.commands.objects import _strict_json
+        from app.json_out import strict_json
 
-        Path(args.json).write_text(_strict_json(figures, indent=2) + "\n")
+        Path(args.json).write_text(strict_json(figures, indent=2) + "\n")
     return 0
 
 
