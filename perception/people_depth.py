@@ -17,8 +17,11 @@ Munaro et al.'s cascade, on a depth camera's grid:
 3. walls go: vertical planes facing the sensor whose image regions are wider than any
    person (a person near a wall joins it through the floor's noise at their feet);
 4. what lies above the floor (by `clearance_m` or `noise_sigmas` of the depth noise there,
-   `depth_sigma`) and below `max_height_m` goes on a `voxel_m` grid and falls into
-   Euclidean clusters (`cluster_tolerance_m`);
+   `depth_sigma`), below `max_height_m` and nearer than `max_range_m` goes on a `voxel_m`
+   grid and falls into Euclidean clusters (`cluster_tolerance_m`). A Kinect 1's stated
+   range ends at 4 m; beyond 4.5 m its noise (3.3 cm, 4 cm at 5 m) is as coarse as the
+   voxels, and what is left there is curtains and furniture by a far wall, so a person
+   there is not looked for;
 5. a cluster is split at its height maxima (Munaro's sub-clustering): cells that are the
    highest within `head_separation_m` on the ground plane are head candidates, and each
    voxel joins the nearest; a piece that does not reach down to within `stand_m` of the
@@ -31,14 +34,19 @@ Munaro et al.'s cascade, on a depth camera's grid:
 7. the head is the top of the highest height maximum with a body under it (`_head`): the
    person's height is its crown above the ground, not a raised hand's;
 8. OpenCV's default HOG people detector scores the colour region of the candidate
-   (`hog_score`, 0 its own decision boundary); a person standing on the ground is
-   reported from `hog_threshold` up, one floating above it (a coat on a hook; a person
-   behind a table) from 0. `confidence` is the logistic of twice the score. Without
-   colour the depth tests alone decide (confidence 0.5).
+   (`hog_score`, 0 its own decision boundary); a person standing on the ground, seen down
+   to within `feet_m` of the floor's cut, is reported from `hog_threshold` up; one whose
+   bottom is not seen (a coat on a hook, a chair whose legs are hidden behind someone, a
+   person behind a table) from 0: depth vouches for a person's size only when it sees
+   them from their feet to their crown. `confidence` is the logistic of twice the score.
+   Without colour the depth tests alone decide (confidence 0.5).
 
 The thresholds were set on the rendered rooms of perception/people_scenes.py and the
 uc3m frames (../shared/data/people_rgbd/); there is no separate development set, so the
-figures measured on those frames (README) are not those of unseen data.
+figures measured on those frames (README) are not those of unseen data. The range limit
+and the feet test came after two false positives there (a curtain 5 m back, a chair
+with a jacket whose legs were hidden); both rest on the sensor and the floor's cut, not
+on those frames' numbers, but they were checked on the same frames.
 
 Everything is in the sensor frame (x right, y down, z forward, metres).
 """
@@ -71,7 +79,7 @@ class GroundPrior:
 
 @dataclass(frozen=True)
 class PeopleSettings:
-    """Thresholds in metres; the defaults suit a Kinect 1-5 m from standing people."""
+    """Thresholds in metres; the defaults suit a Kinect 1-4.5 m from standing people."""
 
     stride: int = 3
     ground_band_m: float = 0.05  # RANSAC inlier band: Kinect noise at 3-4 m
@@ -81,6 +89,8 @@ class PeopleSettings:
     min_sensor_height_m: float = 0.3
     clearance_m: float = 0.08  # points this near the ground are floor (noise and feet soles)
     noise_sigmas: float = 2.5  # and so are those within this many depth-noise sigmas of it
+    max_range_m: float = 4.5  # a Kinect 1's stated range ends at 4 m; 3.3 cm noise at 4.5
+    feet_m: float = 0.05  # a piece seen down to this near the floor's cut stands on its feet
     voxel_m: float = 0.05
     cluster_tolerance_m: float = 0.1
     walls: int = 3
@@ -114,7 +124,8 @@ class Ground:
 class Person:
     """One person: where they stand, how tall they are, where their head is, how sure.
 
-    `indices` are the person's points in the input cloud (every stride-th pixel).
+    `indices` are the person's points in the input cloud (every stride-th pixel);
+    `standing` says they are seen down to their feet.
     """
 
     ground_point: tuple[float, float, float]
@@ -197,8 +208,11 @@ def detect_people(
     points = points[valid].astype(np.float64)
     ground = _ground(points, prior, settings)
     height = ground.plane.height(points)
-    floor = np.maximum(settings.clearance_m, settings.noise_sigmas * depth_sigma(points[:, 2]))
-    above = np.flatnonzero((height > floor) & (height < settings.max_height_m))
+    above = np.flatnonzero(
+        (height > _floor_cut(points[:, 2], settings))
+        & (height < settings.max_height_m)
+        & (points[:, 2] < settings.max_range_m)
+    )
     cell = np.stack([index // cloud.width // s, index % cloud.width // s], axis=1)
     grid_shape = ((cloud.height + s - 1) // s, (cloud.width + s - 1) // s)
     above = above[~_on_walls(points[above], cell[above], grid_shape, ground.plane, settings)]
@@ -219,6 +233,11 @@ def detect_people(
                 (people if _confirmed(found, settings) else rejected).append(found)
     people.sort(key=lambda p: p.centroid[2])
     return PeopleScene(ground, tuple(people), tuple(rejected))
+
+
+def _floor_cut(z: np.ndarray, settings: PeopleSettings) -> np.ndarray:
+    """How high above the fitted floor a point at depth z must be not to be floor."""
+    return np.maximum(settings.clearance_m, settings.noise_sigmas * depth_sigma(z))
 
 
 def _ground(points: np.ndarray, prior: GroundPrior, settings: PeopleSettings) -> Ground:
@@ -466,6 +485,8 @@ def _candidate(
         float(u[head].max() + 1),
         float(v[head].max() + 1),
     )
+    lowest = int(np.argmin(height))
+    standing = height[lowest] <= _floor_cut(points[lowest, 2], settings) + settings.feet_m
     score = None if image is None else hog_score(image, box)
     confidence = 0.5 if score is None else float(1 / (1 + np.exp(-2 * score)))
     return Person(
@@ -477,7 +498,7 @@ def _candidate(
         head_box,
         confidence,
         score,
-        bool(height.min() <= settings.stand_m),
+        bool(standing),
         index,
     )
 
@@ -520,9 +541,9 @@ def _head(
 
 def _confirmed(person: Person, settings: PeopleSettings) -> bool:
     """HOG's word, with the benefit of the doubt (`hog_threshold` below the detector's own
-    boundary, 0) for a person standing on the ground: depth has already vouched for their
-    height and width. A piece floating above the ground (a coat on a hook, or a person
-    behind a table) must pass the detector's own boundary."""
+    boundary, 0) for a person seen standing on their feet: depth has already vouched for
+    their height and width. A piece whose bottom is not seen (a coat on a hook, a chair
+    behind someone's legs, a person behind a table) must pass the detector's own boundary."""
     if person.hog_score is None:
         return True
     return person.hog_score >= (settings.hog_threshold if person.standing else 0.0)

@@ -74,6 +74,26 @@ def test_a_box_of_furniture_standing_on_the_floor_is_no_person_in_colour():
     assert len(scene.rejected) == 1 and scene.rejected[0].hog_score < 0
 
 
+def test_a_person_beyond_the_sensors_range_is_not_looked_for():
+    # a Kinect 1's depth past 4.5 m is too coarse for a person's shape (a curtain at 5 m
+    # passed HOG in uc3m's david_arnaud1)
+    def found(z):
+        return detect_people(render(Room((Figure(0.0, z, 1.75),), wall_z_m=6.5))).people
+
+    (near,) = found(4.0)
+    assert near.height_m == pytest.approx(1.75, abs=0.06)
+    assert found(5.0) == ()
+
+
+def test_a_person_whose_feet_are_hidden_is_not_seen_standing():
+    # a low box 0.4 m high in front of the left person hides them up to about 0.3 m
+    box = (0.0, 0.2, 2.5, 0.8, 0.4, 0.2)
+    room = Room((Figure(0.0, 3.0, 1.75), Figure(1.0, 3.0, 1.7)), blocks=(box,))
+    hidden, seen = sorted(detect_people(render(room)).people, key=lambda p: p.ground_point[0])
+    assert seen.standing and not hidden.standing  # so HOG must vouch for it on its own
+    assert hidden.height_m == pytest.approx(1.75, abs=0.06)  # its height is still its crown's
+
+
 def test_without_a_floor_in_view_the_floor_is_assumed_below_the_lowest_points():
     room = Room((Figure(0.0, 2.5, 1.7),), floor=False, wall_z_m=None)
     scene = detect_people(render(room))
@@ -145,7 +165,8 @@ def test_a_detection_seen_once_never_becomes_a_track():
 
 @needs_set
 @pytest.mark.parametrize(
-    ("frame", "found", "false"), [("david_arnaud2", 2, 0), ("david_arnaud3", 2, 1)]
+    ("frame", "found", "false"),
+    [("david_arnaud1", 1, 0), ("david_arnaud2", 2, 0), ("david_arnaud3", 2, 0)],
 )
 def test_the_two_men_posing_are_two_people(frame, found, false):
     from app.people_eval import score_frame, stated_heights
@@ -155,9 +176,10 @@ def test_the_two_men_posing_are_two_people(frame, found, false):
     camera = find_calibration(FRAMES, 640, 480)
     result = score_frame(data, camera, stated_heights(FRAMES), PeopleSettings(), frame)
     assert len(result.truth) == 2
-    # as measured: both men matched; in david_arnaud3 an office chair with a jacket on it
-    # passes HOG as a third (david_arnaud1, not tested here: the bent man is missed and
-    # the curtain behind taken; see the README's figures)
+    # as measured: both men matched but in david_arnaud1, where the bent man fails HOG.
+    # No false positive: david_arnaud1's curtain and fan 5 m back are beyond the range,
+    # and david_arnaud3's office chair with a jacket, its legs hidden behind the man's,
+    # is not seen standing and fails HOG's own boundary
     assert (len(result.matches), len(result.people) - len(result.matches)) == (found, false)
     assert min(result.mask_iou) > 0.9
 

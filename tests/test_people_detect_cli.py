@@ -178,6 +178,6 @@ def test_eval_people_on_the_uc3m_frames_meets_what_was_measured(tmp_path):
     assert "inside1: its NiTE mask is empty" in done.stderr and figures["frames"] == 25
     assert figures["people"] == 27
     assert figures["detected"] / figures["people"] >= 0.90  # measured 25 of 27
-    assert figures["false_positives"] <= 2  # measured 2 (0.08 a frame; target 0.05)
+    assert figures["false_positives"] / figures["frames"] <= 0.05  # measured 0
     assert figures["mean_mask_iou"] >= 0.70  # measured 0.94
-    assert figures["height_error_m"] <= 0.10  # measured 0.086
+    assert figures["height_error_m"] <= 0.10  # measured 0.087
