@@ -277,10 +277,11 @@ def _ransac(settings: PeopleSettings) -> SegmentSettings:
     )
 
 
-def _thinned(points: np.ndarray, most: int = 5000) -> np.ndarray:
+def _thinned(points: np.ndarray, most: int = 2000) -> np.ndarray:
     """Every k-th point, at most `most`: RANSAC needs no more to pin a plane down to well
-    below the noise, and fit_plane's random sample of many would cost a permutation."""
-    return points[:: max(1, len(points) // most)]
+    below the noise (2000 points of 2 cm noise: 0.5 mm), and it scores every hypothesis
+    against every point it is given, so more would only cost time."""
+    return points[:: max(1, -(-len(points) // most))]
 
 
 def _on_walls(
@@ -330,10 +331,11 @@ def _on_walls(
         _, region = cv2.connectedComponents(image, connectivity=8)
         region_of = region[cell[inliers, 0], cell[inliers, 1]]
         flat = points[inliers] @ across
-        wide = np.zeros(region_of.max() + 1, bool)
-        for r in np.unique(region_of):
-            mine = flat[region_of == r]
-            wide[r] = np.ptp(mine, axis=0).max() > settings.max_width_m
+        n = region_of.max() + 1
+        low, high = np.full((n, 2), np.inf), np.full((n, 2), -np.inf)
+        np.minimum.at(low, region_of, flat)
+        np.maximum.at(high, region_of, flat)
+        wide = (high - low).max(axis=1) > settings.max_width_m
         if not wide.any():
             break
         wall[inliers[wide[region_of]]] = True
@@ -529,14 +531,15 @@ def _head(
     tops = grid[peaks[:, 0], peaks[:, 1]]
     near = tops >= height.max() - 2 * settings.head_m
     peaks, tops = peaks[near], tops[near]
-    unders = []
-    for peak, top in zip(peaks, tops, strict=True):
-        around = np.linalg.norm(flat - ((peak + 0.5) * cell + flat.min(axis=0)), axis=1)
-        unders.append((around < settings.head_m) & (height >= top - 2 * settings.head_m))
-    counts = np.array([u.sum() for u in unders])
+    centres = (peaks + 0.5) * cell + flat.min(axis=0)
+    # points x peaks: within head_m across and 2 head_m down of each peak
+    unders = (((flat[:, None, :] - centres[None]) ** 2).sum(axis=2) < settings.head_m**2) & (
+        height[:, None] >= tops[None] - 2 * settings.head_m
+    )
+    counts = unders.sum(axis=0)
     best = int(np.argmax(np.where(counts >= counts.max() / 2, tops, -np.inf)))
-    crown = float(np.quantile(height[unders[best]], 0.99))
-    return crown, unders[best] & (height >= crown - settings.head_m)
+    crown = float(np.quantile(height[unders[:, best]], 0.99))
+    return crown, unders[:, best] & (height >= crown - settings.head_m)
 
 
 def _confirmed(person: Person, settings: PeopleSettings) -> bool:
