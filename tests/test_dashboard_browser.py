@@ -19,6 +19,7 @@ from app.dashboard import Dashboard
 from app.status import StatusBoard
 
 webdriver = pytest.importorskip("selenium.webdriver", reason="selenium is not installed (pip)")
+from selenium.common.exceptions import StaleElementReferenceException  # noqa: E402
 from selenium.webdriver.chrome.service import Service  # noqa: E402
 from selenium.webdriver.common.by import By  # noqa: E402
 from selenium.webdriver.support.ui import WebDriverWait  # noqa: E402
@@ -142,9 +143,13 @@ def test_browser_sees_the_object_highlighted_and_named_at_what_is_this(
     try:
         with Dashboard(board, port=0) as dash:
             browser.get(dash.url)
-            wait = WebDriverWait(browser, 40)
-            wait.until(lambda d: d.find_elements(By.CSS_SELECTOR, "#seen .final"))
-            named = browser.find_element(By.CSS_SELECTOR, "#seen .final").text
+            # the page redraws #seen at every poll: an element found may be gone when read
+            wait = WebDriverWait(browser, 40, ignored_exceptions=[StaleElementReferenceException])
+            named = wait.until(
+                lambda d: next(
+                    (e.text for e in d.find_elements(By.CSS_SELECTOR, "#seen .final")), None
+                )
+            )
             assert named.startswith("mug "), named
             time.sleep(0.5)  # the stream's next frames carry the highlight
             view = browser.find_element(By.ID, "view")
