@@ -331,11 +331,12 @@ def _on_walls(
         _, region = cv2.connectedComponents(image, connectivity=8)
         region_of = region[cell[inliers, 0], cell[inliers, 1]]
         flat = points[inliers] @ across
-        n = region_of.max() + 1
-        low, high = np.full((n, 2), np.inf), np.full((n, 2), -np.inf)
-        np.minimum.at(low, region_of, flat)
-        np.maximum.at(high, region_of, flat)
-        wide = (high - low).max(axis=1) > settings.max_width_m
+        wide = np.zeros(region_of.max() + 1, bool)
+        for axis in flat.T:  # ufunc.at is fast on one dimension only
+            low, high = np.full(len(wide), np.inf), np.full(len(wide), -np.inf)
+            np.minimum.at(low, region_of, axis)
+            np.maximum.at(high, region_of, axis)
+            wide |= high - low > settings.max_width_m
         if not wide.any():
             break
         wall[inliers[wide[region_of]]] = True
@@ -350,7 +351,9 @@ def _pieces(
 
     voxels = Voxels.of(points, settings.voxel_m)
     centres = voxels.centres
-    pairs = cKDTree(centres).query_pairs(settings.cluster_tolerance_m, output_type="ndarray")
+    # an unbalanced tree builds in half the time and answers as fast on a few thousand voxels
+    tree = cKDTree(centres, balanced_tree=False, compact_nodes=False)
+    pairs = tree.query_pairs(settings.cluster_tolerance_m, output_type="ndarray")
     cluster = components(len(centres), pairs)
     top = np.full(len(centres), -np.inf)
     np.maximum.at(top, voxels.of_point, height)  # each voxel's highest point
@@ -383,9 +386,7 @@ def _split_at_heads(flat: np.ndarray, top: np.ndarray, settings: PeopleSettings)
     from scipy.ndimage import maximum_filter
 
     cell = settings.voxel_m
-    ij = np.floor((flat - flat.min(axis=0)) / cell).astype(np.int64)
-    grid = np.full(ij.max(axis=0) + 1, -np.inf)
-    np.maximum.at(grid, (ij[:, 0], ij[:, 1]), top)
+    ij, grid = _height_map(flat, top, cell)
     size = 2 * int(round(settings.head_separation_m / cell)) + 1
     peak = (grid == maximum_filter(grid, size=size, mode="constant", cval=-np.inf)) & (
         grid >= settings.min_height_m
@@ -407,6 +408,16 @@ def _split_at_heads(flat: np.ndarray, top: np.ndarray, settings: PeopleSettings)
         np.argmin(((centre[:, None, :] - centre[None, stands]) ** 2).sum(axis=2), axis=1)
     ]
     return owner[nearest]
+
+
+def _height_map(flat: np.ndarray, height: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's cell on a `cell` grid over the ground (from the lowest corner), and the
+    grid of the highest point in each cell (-inf where none)."""
+    ij = np.floor((flat - flat.min(axis=0)) / cell).astype(np.int64)
+    grid = np.full(ij.max(axis=0) + 1, -np.inf)
+    # on the flat index: ufunc.at is fast on one dimension only
+    np.maximum.at(grid.ravel(), np.ravel_multi_index(ij.T, grid.shape), height)
+    return ij, grid
 
 
 def _join_at_waist(
@@ -521,9 +532,7 @@ def _head(
     from scipy.ndimage import maximum_filter
 
     cell = settings.voxel_m
-    ij = np.floor((flat - flat.min(axis=0)) / cell).astype(np.int64)
-    grid = np.full(ij.max(axis=0) + 1, -np.inf)
-    np.maximum.at(grid, (ij[:, 0], ij[:, 1]), height)
+    _, grid = _height_map(flat, height, cell)
     size = 2 * int(round(settings.head_m / 2 / cell)) + 1
     peaks = np.argwhere(
         np.isfinite(grid) & (grid == maximum_filter(grid, size=size, mode="constant", cval=-np.inf))
