@@ -366,12 +366,12 @@ def _pieces(
     big = (np.bincount(cluster, minlength=n) >= settings.min_voxels) & (
         np.bincount(of_point, minlength=n) * settings.stride**2 >= settings.min_pixels
     )
-    order = np.argsort(of_point, kind="stable")
-    groups = np.split(order, np.cumsum(np.bincount(of_point, minlength=n))[:-1])
+    points_of, point_starts = _by_label(of_point, n)
+    voxels_of, voxel_starts = _by_label(cluster, n)
     pieces = []
     for c in np.flatnonzero(big):
-        members = groups[c]
-        cells = np.unique(voxels.of_point[members])
+        members = points_of[point_starts[c] : point_starts[c + 1]]
+        cells = voxels_of[voxel_starts[c] : voxel_starts[c + 1]]  # ascending: a stable sort
         if np.ptp(flat[cells], axis=0).max() < settings.head_separation_m:
             pieces.append(members)  # too narrow for two people side by side
             continue
@@ -381,6 +381,14 @@ def _pieces(
         piece_of_point = part[np.searchsorted(cells, voxels.of_point[members])]
         pieces += [members[piece_of_point == k] for k in np.unique(part)]
     return pieces
+
+
+def _by_label(label: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The indices sorted by label (0 .. n - 1) and where each label's run starts (n + 1
+    entries; label k's are order[starts[k]:starts[k + 1]]): only the runs asked for are cut
+    out, not those of the many small clusters."""
+    order = np.argsort(label, kind="stable")
+    return order, np.concatenate([[0], np.cumsum(np.bincount(label, minlength=n))])
 
 
 def _split_at_heads(flat: np.ndarray, top: np.ndarray, settings: PeopleSettings) -> np.ndarray:
