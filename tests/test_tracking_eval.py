@@ -138,3 +138,11 @@ def test_a_tracker_that_never_found_the_face_has_a_null_centre_error_in_json():
 
     score = TrackerScore(success_rate=0.0, fppf=0.5, center_error_px=math.nan, ms_per_frame=3.0)
     assert json.loads(json.dumps(score.as_dict(), allow_nan=False))["center_error_px"] is None
+
+
+def test_the_printed_line_shows_no_centre_error_when_no_frame_was_tracked(tmp_path, capsys):
+    """A sequence whose face is never there: the text line says '-', not 'nan'."""
+    write_sequence(tmp_path / "seq", hidden=range(FRAMES))
+    assert main(["eval", "tracking", "--sequence", str(tmp_path / "seq"), "--tracker", "lk"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith("lk ") and "centre error - px" in line, line

@@ -62,9 +62,11 @@ def _eval_tracking(args: argparse.Namespace) -> int:
         bar.finish()
     report = {"trackers": {kind: score.as_dict() for kind, score in scores.items()}}
     for kind, score in scores.items():
+        error = report["trackers"][kind]["center_error_px"]  # None: no frame was tracked
         print(
             f"{kind:9s} success_rate {score.success_rate:.3f}  fppf {score.fppf:.3f}  "
-            f"centre error {score.center_error_px:.1f} px  {score.ms_per_frame:.1f} ms/frame"
+            f"centre error {'-' if error is None else f'{error:.1f}'} px  "
+            f"{score.ms_per_frame:.1f} ms/frame"
         )
     if args.json:
         Path(args.json).write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
