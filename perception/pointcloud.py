@@ -250,6 +250,12 @@ def _read_ply(path: Path) -> Cloud:
     vertices = getattr(loaded, "vertices", None)
     if vertices is None or len(vertices) == 0:
         raise CloudError(f"{path}: PLY holds no vertices")
+    promised = _ply_vertices_promised(path)
+    if promised is not None and len(vertices) < promised:  # trimesh keeps what is there
+        raise CloudError(
+            f"{path}: truncated: its header promises {promised} vertices, the file holds "
+            f"{len(vertices)}"
+        )
     colors = None
     raw = getattr(loaded, "colors", None)
     if raw is None and hasattr(loaded, "visual"):
@@ -257,6 +263,17 @@ def _read_ply(path: Path) -> Cloud:
     if raw is not None and len(raw) == len(vertices):
         colors = np.asarray(raw)[:, :3].astype(np.uint8)
     return Cloud(np.asarray(vertices, dtype=np.float32), colors)
+
+
+def _ply_vertices_promised(path: Path) -> int | None:
+    """The vertex count a PLY header states (None if it states none readably)."""
+    with path.open("rb") as file:
+        header = file.read(65536).split(b"end_header", 1)[0]
+    for line in header.splitlines():
+        words = line.split()
+        if words[:2] == [b"element", b"vertex"] and len(words) == 3 and words[2].isdigit():
+            return int(words[2])
+    return None
 
 
 def write_pcd(

@@ -591,3 +591,17 @@ def test_people_add_finds_the_face_of_a_large_photo_in_a_fraction_of_its_memory(
     assert code == 0, err
     assert [name for name, _ in database(data)] == ["Anna"]
     assert peak_mb < 900, peak_mb  # the grey photo alone is 36 MB, its colour decode 108 MB
+
+
+def test_a_ply_shorter_than_its_header_says_is_named_truncated(tmp_path, capsys):
+    """trimesh keeps the vertices that are there; a cut file is said, not half-read."""
+    header = "ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\n"
+    body = "property float z\nend_header\n0 0 1\n0 1 1\n1 0 1\n"
+    cut = tmp_path / "cut.ply"
+    cut.write_text(header + body)
+    code, out, err = eva(capsys, "objects", "esf", cut)
+    assert code == 2
+    assert err == f"eva: {cut}: truncated: its header promises 5 vertices, the file holds 3\n"
+    whole = tmp_path / "whole.ply"
+    whole.write_text(header.replace("vertex 5", "vertex 3") + body)
+    assert eva(capsys, "objects", "esf", whole)[0] == 0
