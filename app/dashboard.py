@@ -308,7 +308,32 @@ class _Handler(BaseHTTPRequestHandler):
                 self.client_address[0],
             )
             return
-        super().handle()
+        # A client that sends its request a byte at a time would reset the socket's
+        # timeout at every byte and hold a thread for ever: the whole request line and
+        # headers get REQUEST_TIMEOUT_S, then the connection is cut.
+        self._deadline = threading.Timer(REQUEST_TIMEOUT_S, self._cut_slow_request)
+        self._deadline.daemon = True
+        self._deadline.start()
+        try:
+            super().handle()
+        finally:
+            self._deadline.cancel()
+
+    def parse_request(self) -> bool:
+        parsed = super().parse_request()  # reads the headers too
+        self._deadline.cancel()  # the request is in; a stream may then run for long
+        return parsed
+
+    def _cut_slow_request(self) -> None:
+        log.warning(
+            "dashboard: closed a request from %s not sent within %.0f s",
+            self.client_address[0],
+            REQUEST_TIMEOUT_S,
+        )
+        try:
+            self.connection.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass  # already gone
 
     # -- routing -----------------------------------------------------------------------
 

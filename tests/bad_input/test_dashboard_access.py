@@ -15,6 +15,7 @@ import ssl
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 from urllib.parse import parse_qs, urlsplit
 
@@ -283,6 +284,32 @@ def test_a_client_that_sends_nothing_is_closed_and_frees_its_thread(board, caplo
     dash.stop()  # waits for every request thread: it returns, so none is held
     assert threading.active_count() == threads
     assert dashboard_warnings(caplog) == []  # an idle client is no error to report
+
+
+def test_a_request_sent_a_byte_at_a_time_is_cut_at_the_deadline(board, caplog, monkeypatch):
+    """Each byte would reset the socket's timeout: the whole request has a deadline."""
+    monkeypatch.setattr("app.dashboard.REQUEST_TIMEOUT_S", 1.0)
+    dash = Dashboard(board, port=0).start()
+    try:
+        with socket.create_connection(("127.0.0.1", dash.port), timeout=10) as s:
+            request = f"GET /api/status?token={dash.token} HTTP/1.0\r\nX-Slow: "
+            s.sendall(request.encode())
+            cut = False
+            for _ in range(40):  # 4 s of a byte every 0.1 s, well past the 1 s deadline
+                time.sleep(0.1)
+                try:
+                    s.sendall(b"a")
+                except OSError:
+                    cut = True
+                    break
+            s.settimeout(2)
+            cut = cut or s.recv(1) == b""
+        assert cut, "the slow request was still held after 4 s"
+        warned = [r for r in dashboard_warnings(caplog) if "not sent within" in r.getMessage()]
+        assert len(warned) == 1
+        assert Client(dash).get("api/status")[0] == 200  # a prompt request is answered
+    finally:
+        dash.stop()
 
 
 def test_a_flood_of_idle_connections_takes_at_most_max_connections_threads(board, caplog):
