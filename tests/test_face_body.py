@@ -1,0 +1,107 @@
+"""Faces fused with bodies: a face passes only on a person's head region, at its depth; a
+depth frame that is no use is refused with a reason, and following falls back to colour."""
+
+import logging
+
+import pytest
+
+from geometry import Pinhole
+from hardware.protocols import HeadPose
+from hardware.sim import SimulatedCamera, SimulatedHead
+from hardware.sim.bodies import Room
+from hardware.sim.depth import SimulatedDepthCamera
+from hardware.sim.scenarios import astronaut, second_face
+from hardware.sim.world import Waypoint, World
+from perception.face_body import FaceBody
+from perception.geometry import Box
+from perception.pointcloud import CloudError
+from perception.tracker import Track
+from states.follow_depth import BodyCheck
+
+COLOUR = Pinhole.from_fov(640, 480, (58.0, 45.0))
+# The wall in front 3.6 m away, so a poster on it is measured (a farther one is beyond range).
+NEAR_ROOM = Room(3.6, 3.0, 3.0, 3.0, 1.2, 2.7)
+
+
+def scene(person_at, poster_at, pose: HeadPose, room: Room | None = None):
+    """The colour camera's faces (name -> truth) and a depth frame, from `pose`."""
+    world = World(seed=0, room=room)
+    world.add_poster(second_face(), *poster_at, "poster")
+    world.add_person(astronaut([Waypoint(0.0, *person_at)]))
+    world.head = SimulatedHead(start=pose)
+    camera = SimulatedCamera(world)
+    camera.open()
+    depth = SimulatedDepthCamera(None, world.head.pose_exact, world=world)
+    depth.open()
+    return {t.name: t for t in camera.truth() if t.in_view}, depth
+
+
+def test_a_face_on_a_head_passes_and_a_poster_beside_it_is_refused():
+    faces, depth = scene((20.0, 2.0, 1.6), (8.0, 10.0, 2.5), HeadPose(16.0, 5.0))
+    fusion = FaceBody(COLOUR)
+    fusion.update(depth.read().points)
+    assert len(fusion.regions_) == 1
+    assert fusion.on_body(Box(*faces["Astronaut"].box))
+    # no body under the poster: its centre lies in no head region
+    poster = Box(*faces["poster"].box)
+    assert not fusion.on_body(poster)
+    assert not any(_inside(poster.center, r.box.scaled(2.0)) for r in fusion.regions_)
+
+
+def test_a_face_in_a_head_region_at_the_walls_depth_is_refused():
+    """A poster just above a person's head, on a wall two metres behind them."""
+    faces, depth = scene((20.0, 2.0, 1.6), (20.0, 8.0, 3.6), HeadPose(20.0, 5.0), NEAR_ROOM)
+    fusion = FaceBody(COLOUR)
+    fusion.update(depth.read().points)
+    (region,) = fusion.regions_
+    poster = Box(*faces["poster"].box)
+    assert _inside(poster.center, region.box.scaled(2.0))  # the image alone would take it
+    assert fusion.depth_at(poster) == pytest.approx(3.9, abs=0.2)
+    assert not fusion.on_body(poster)
+    assert fusion.on_body(Box(*faces["Astronaut"].box))
+
+
+def test_depth_frames_that_are_no_use_are_refused_with_the_reason():
+    fusion = FaceBody(COLOUR)
+    _, depth = scene((20.0, 2.0, 1.6), (8.0, 10.0, 2.5), HeadPose(20.0, 5.0))
+    fusion.update(depth.read().points)
+    assert fusion.regions_
+    nothing = SimulatedDepthCamera(None, lambda: HeadPose(20.0, 5.0), max_range_m=0.0)
+    nothing.open()
+    with pytest.raises(CloudError, match="no measured points"):
+        fusion.update(nothing.read().points)
+    assert fusion.regions_ == ()  # the last good frame's regions are not trusted on
+    one_row = SimulatedDepthCamera(None, lambda: HeadPose(0, 0), intrinsics=Pinhole(640, 1))
+    one_row.open()
+    with pytest.raises(CloudError, match="grid of H x W x 3 points"):
+        fusion.update(one_row.read().points)
+
+
+def test_without_usable_depth_every_face_may_be_followed_and_the_log_says_so_once(caplog):
+    nothing = SimulatedDepthCamera(None, lambda: HeadPose(0.0, 0.0), max_range_m=0.0)
+    nothing.open()
+    check = BodyCheck(nothing, COLOUR, lambda: HeadPose(0.0, 0.0), every=2)
+    track = Track(Box(300, 200, 350, 260), (0.0, 0.0), 0.0, 0.0, 3, True)
+    with caplog.at_level(logging.WARNING):
+        for count in range(6):
+            check.frame(count, HeadPose(0.0, 0.0))
+            assert check.may_follow(track)
+    assert caplog.text.count("following on colour alone") == 1
+    assert "no measured points" in caplog.text
+
+
+def test_a_face_with_no_body_may_not_be_followed_through_the_check():
+    faces, depth = scene((20.0, 2.0, 1.6), (8.0, 10.0, 2.5), HeadPose(16.0, 5.0))
+    check = BodyCheck(depth, COLOUR, lambda: HeadPose(16.0, 5.0))
+    check.frame(0, HeadPose(16.0, 5.0))
+    person, poster = (Box(*faces[n].box) for n in ("Astronaut", "poster"))
+    assert check.may_follow(Track(person, (0.0, 0.0), 0.0, 0.0, 3, True))
+    assert not check.may_follow(Track(poster, (0.0, 0.0), 0.0, 0.0, 3, True))
+    # the head turned 3 degrees right since the depth frame: the face moved left in the image
+    turned = person.shifted(*COLOUR.shift_for_turn(*person.center, -3.0, 0.0))
+    check.frame(1, HeadPose(13.0, 5.0))
+    assert check.may_follow(Track(turned, (0.0, 0.0), 0.0, 0.0, 3, True))
+
+
+def _inside(point: tuple[float, float], box: Box) -> bool:
+    return box.x1 <= point[0] <= box.x2 and box.y1 <= point[1] <= box.y2
