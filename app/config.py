@@ -79,6 +79,7 @@ class FollowConfig:
     q_position: float = 4.0  # Kalman process noise, px^2 (thesis: 0.01)
     q_velocity: float = 2500.0  # (px/s)^2 (thesis: 0.01)
     r: float = 42.25  # detection noise, px^2 (thesis: 6.5 px squared)
+    depth: bool = False  # true: follow only a face on a person's body (needs a depth camera)
 
 
 @dataclass

@@ -6,7 +6,9 @@ distance, with pairs forbidden that lie outside the chi-square gate or do not
 look like the track's face (its size and colour: BoxTracker.accepts). Unassigned
 detections start new tracks. The followed target is the named person when a
 `name_of` callback names one, else the largest (closest) confirmed face, and
-it does not switch while that face is still tracked.
+it does not switch while that face is still tracked. A `may_follow` hook (a face on a
+person's body: states/follow_depth.py) can keep a face from becoming the target; it
+is not asked again about the target while it is tracked.
 """
 
 from __future__ import annotations
@@ -62,6 +64,8 @@ class MultiTracker:
         self.max_tracks = max_tracks
         self.name_of = name_of
         self.target_name = target_name
+        # may_follow(track): whether this face may become the target (None: any may)
+        self.may_follow: Callable[[Track], bool] | None = None
         self._trackers: dict[int, BoxTracker] = {}
         self._names: dict[int, str | None] = {}
         self._next_id = 1
@@ -155,7 +159,13 @@ class MultiTracker:
     def _select(self, tracks: list[Track]) -> Track | None:
         by_id = {track.track_id: track for track in tracks}
         if self.target_name is not None:
-            named = [i for i, n in self._names.items() if n == self.target_name and i in by_id]
+            named = [
+                i
+                for i, n in self._names.items()
+                if n == self.target_name
+                and i in by_id
+                and (i == self.target_id or self._may_follow(by_id[i]))
+            ]
             if named:
                 self.target_id = named[0]
                 return by_id[self.target_id]
@@ -164,10 +174,13 @@ class MultiTracker:
             return None
         if self.target_id in by_id:
             return by_id[self.target_id]  # no switching while the target is tracked
-        candidates = [t for t in tracks if t.hits >= self.confirm_hits]
+        candidates = [t for t in tracks if t.hits >= self.confirm_hits and self._may_follow(t)]
         if not candidates:
             self.target_id = None
             return None
         best = max(candidates, key=lambda t: t.box.area)
         self.target_id = best.track_id
         return best
+
+    def _may_follow(self, track: Track) -> bool:
+        return self.may_follow is None or self.may_follow(track)

@@ -38,6 +38,7 @@ def follow(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
         name_of=robot.people.namer() if robot.people is not None else None,
         target_name=slots.get("name"),
         goals=robot.goals,
+        depth=robot.depth,
     )
 
     def run(cancelled: threading.Event) -> None:

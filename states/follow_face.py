@@ -14,12 +14,14 @@ from dataclasses import dataclass
 import cv2
 
 from geometry import Pinhole
+from hardware.depth_protocol import DepthCamera
 from hardware.frame_feed import Subscription
 from hardware.protocols import Frame, HeadPose, PanTiltHead
 from perception.face_detector import FaceDetector
 from perception.geometry import Detection
 from perception.multi_tracker import MultiTracker, NameOf
 from perception.tracker import Track
+from states.follow_depth import BodyCheck
 from states.head_control import GoalSender, HeadController, SearchScan
 
 
@@ -43,6 +45,10 @@ class FollowSettings:
     q_position: float = 4.0  # px^2
     q_velocity: float = 2500.0  # (px/s)^2
     r: float = 42.25  # px^2, the thesis's 6.5 px detection noise
+    # With a depth camera: follow only a face on a person's body (states/follow_depth.py),
+    # a depth frame every depth_every-th frame.
+    depth: bool = False
+    depth_every: int = 6
 
 
 @dataclass(frozen=True)
@@ -75,11 +81,13 @@ class FollowFace:
         name_of: NameOf | None = None,
         target_name: str | None = None,
         goals: GoalSender | None = None,
+        depth: DepthCamera | None = None,
     ):
         """`name_of(track_id, image, box)` names a face (or None); with `target_name`
         the person of that name is followed, else the largest face. `goals`: a started
         GoalSender that talks to the head at its own rate (live heads); without it
-        each goal is sent from the frame loop."""
+        each goal is sent from the frame loop. `depth`: the depth camera, used when
+        settings.depth is on."""
         self.head = head
         self.geometry = geometry
         self.detector = detector
@@ -94,6 +102,12 @@ class FollowFace:
             name_of=name_of,
             target_name=target_name,
         )
+        self.bodies = None
+        if depth is not None and settings.depth:
+            self.bodies = BodyCheck(
+                depth, geometry, head.position, settings.depth_every, settings.background_scan
+            )
+            self.tracker.may_follow = self.bodies.may_follow
         self.controller = HeadController(geometry, head.limits)
         self.scan = SearchScan(head.limits, hold_s=settings.scan_hold_s)
         self._scanning = False
@@ -116,6 +130,8 @@ class FollowFace:
             self.frames.close()
             if self._pool is not None:
                 self._pool.shutdown(wait=False, cancel_futures=True)
+            if self.bodies is not None:
+                self.bodies.close()
 
     def step(self, frame: Frame) -> FollowStep:
         """One frame; a head that stops answering raises DeviceError (the chart reports it)."""
@@ -124,6 +140,8 @@ class FollowFace:
             self._last_seen_t, self._last_seen_pose = frame.t, pose
         self._compensate_turn(pose)
         detections = self._detect(frame)
+        if self.bodies is not None:
+            self.bodies.frame(self._count, pose)
         track = self.tracker.step(frame.t, detections, frame.image)
         goal = None
         if track is not None:

@@ -1,0 +1,88 @@
+"""follow.depth: from the poster-only start the head never follows the poster and follows
+the person when they come; without depth (or with depth that is no use) it is as before."""
+
+import pytest
+
+from geometry import Pinhole
+from hardware.frame_feed import FrameFeed
+from hardware.protocols import HeadPose
+from hardware.sim import POSTER_NAME, POSTER_PLACE, SimulatedCamera, SimulatedHead, poster_scenario
+from hardware.sim.depth import SimulatedDepthCamera
+from perception.face_detector import FaceDetector
+from states.follow_face import FollowFace, FollowSettings
+
+FPS = 30.0
+SECONDS = 12.0  # the person walks in from azimuth -30 at t = 3 s and past the poster
+
+
+def follow_from_the_poster(seed: int, depth: bool, max_range_m: float | None = None):
+    """Each frame's (followed track, camera truths), the head first facing only the poster."""
+    world = poster_scenario(seed)
+    world.head = SimulatedHead(start=HeadPose(POSTER_PLACE.azimuth, POSTER_PLACE.elevation))
+    camera = SimulatedCamera(world)
+    camera.open()
+    head = world.head
+    head.open()
+    head.set_torque(True)
+    ranged = {} if max_range_m is None else {"max_range_m": max_range_m}
+    sensor = SimulatedDepthCamera(
+        None, head.position, now=lambda: world.t, world=world, seed=seed, **ranged
+    )
+    sensor.open()
+    follow = FollowFace(
+        head,
+        Pinhole.from_fov(camera.width, camera.height, camera.fov_deg),
+        FaceDetector(),
+        FrameFeed().subscribe(),
+        FollowSettings(depth=depth),
+        depth=sensor,
+    )
+    frames = []
+    for _ in range(int(SECONDS * FPS)):
+        world.step(1.0 / FPS)
+        truths = {t.name: t for t in camera.truth()}
+        frames.append((follow.step(camera.read()).track, truths))
+    return frames
+
+
+def on(track, truths, name: str) -> bool:
+    """The followed box's centre lies on this face (its box), nearer it than any other."""
+    if track is None or not truths[name].in_view:
+        return False
+    cx, cy = track.box.center
+    x1, y1, x2, y2 = truths[name].box
+    if not (x1 <= cx <= x2 and y1 <= cy <= y2):
+        return False
+    near = {n: _distance((cx, cy), t.center) for n, t in truths.items() if t.in_view}
+    return min(near, key=near.get) == name
+
+
+def person_of(truths) -> str:
+    return next(n for n in truths if n != POSTER_NAME)
+
+
+@pytest.mark.parametrize("seed", (0, 1, 2))
+def test_with_depth_the_poster_is_never_followed_and_the_person_is(seed):
+    frames = follow_from_the_poster(seed, depth=True)
+    for i, (track, truths) in enumerate(frames):
+        assert not on(track, truths, POSTER_NAME), f"on the poster at frame {i}"
+    person = sum(on(track, truths, person_of(truths)) for track, truths in frames)
+    assert person > 3.0 * FPS
+
+
+def test_without_depth_the_head_locks_onto_the_poster():
+    """Today's rule (a followed face is never switched) from the poster-only start: in
+    this seed's room the poster is found first, and the person is never followed."""
+    frames = follow_from_the_poster(2, depth=False)
+    assert sum(on(track, truths, POSTER_NAME) for track, truths in frames) > 3.0 * FPS
+    assert not any(on(track, truths, person_of(truths)) for track, truths in frames)
+
+
+def test_depth_that_measures_nothing_follows_on_colour_alone_as_without_depth():
+    blind = follow_from_the_poster(2, depth=True, max_range_m=0.0)
+    plain = follow_from_the_poster(2, depth=False)
+    assert [t.box if t else None for t, _ in blind] == [t.box if t else None for t, _ in plain]
+
+
+def _distance(a: tuple[float, float], b: tuple[float, float]) -> float:
+    return ((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5
