@@ -3,12 +3,18 @@ the person when they come; without depth (or with depth that is no use) it is as
 
 import pytest
 
+from app.config import load_config, set_value
+from app.devices import build
+from app.schedule import CommandSchedule
+from app.session import SimulatedSession
 from geometry import Pinhole
 from hardware.frame_feed import FrameFeed
 from hardware.protocols import HeadPose
 from hardware.sim import POSTER_NAME, POSTER_PLACE, SimulatedCamera, SimulatedHead, poster_scenario
 from hardware.sim.depth import SimulatedDepthCamera
 from perception.face_detector import FaceDetector
+from speech.command_file import read_commands
+from speech.commands import english
 from states.follow_face import FollowFace, FollowSettings
 
 FPS = 30.0
@@ -82,6 +88,44 @@ def test_depth_that_measures_nothing_follows_on_colour_alone_as_without_depth():
     blind = follow_from_the_poster(2, depth=True, max_range_m=0.0)
     plain = follow_from_the_poster(2, depth=False)
     assert [t.box if t else None for t, _ in blind] == [t.box if t else None for t, _ in plain]
+
+
+def poster_session(seed: int, depth: bool) -> tuple[int, int]:
+    """A simulated session of the poster scenario ("follow me" at 0.5 s, the poster in view
+    and the person not yet): (frames followed, of which on the poster)."""
+    config = load_config(None)
+    for key, value in (
+        ("sim.seed", seed),
+        ("sim.scenario", "poster"),
+        ("follow.depth", depth),
+        ("speaker.kind", "transcript"),
+    ):
+        set_value(config, key, value)
+    built = build(config, simulated=True)
+    world, fov = built.world, tuple(config.camera.fov_deg)
+    schedule = CommandSchedule(read_commands(["0.5 follow me", "9 goodbye"]).commands)
+    session = SimulatedSession(built.robot, world, english(), schedule)
+    record = session._on_follow_step
+    followed = []
+
+    def keep(step):
+        record(step)
+        if step.track is not None:
+            truths = {t.name: t for t in world.truth(world.head.pose_exact(), 640, 480, fov)}
+            followed.append(on(step.track, truths, POSTER_NAME))
+
+    built.robot.on_follow_step = keep
+    session.run()
+    return len(followed), sum(followed)
+
+
+def test_a_session_with_follow_depth_on_never_follows_the_poster_it_follows_without(capsys):
+    """The key reaches the follow activity through the session's devices (seed 3's room:
+    without depth the head locks onto the poster)."""
+    frames, on_poster = poster_session(3, depth=False)
+    assert on_poster > 3.0 * FPS
+    frames, on_poster = poster_session(3, depth=True)
+    assert frames > 0 and on_poster == 0
 
 
 def _distance(a: tuple[float, float], b: tuple[float, float]) -> float:
