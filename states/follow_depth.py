@@ -12,7 +12,6 @@ comes every face is judged on colour alone, as without depth.
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 
 from geometry import Pinhole
@@ -35,13 +34,11 @@ class BodyCheck:
         self,
         depth: DepthCamera,
         geometry: Pinhole,
-        pose: Callable[[], HeadPose],
         every: int = 6,
         background: bool = False,
     ):
         self.depth = depth
         self.geometry = geometry
-        self.pose = pose
         self.every = every
         self.background = background
         self._now = HeadPose(0.0, 0.0)
@@ -51,12 +48,14 @@ class BodyCheck:
         self._job: Future | None = None
 
     def frame(self, count: int, pose: HeadPose) -> None:
-        """The loop's count-th frame, seen from `pose`: take a depth frame when it is due."""
+        """The loop's count-th frame, seen from `pose`: take a depth frame when it is due.
+        The depth frame is taken as seen from this pose too: the worker does not ask the
+        head (a live head's bus is the frame loop's and the goal sender's)."""
         self._now = pose
         due = count % self.every == 0
         if not self.background:
             if due:
-                self._hold(self._measure())
+                self._hold(self._measure(pose))
             return
         if self._job is not None and self._job.done():
             self._hold(self._job.result())
@@ -64,7 +63,7 @@ class BodyCheck:
         if due and self._job is None:
             if self._pool is None:
                 self._pool = ThreadPoolExecutor(1, thread_name_prefix="follow-depth")
-            self._job = self._pool.submit(self._measure)
+            self._job = self._pool.submit(self._measure, pose)
 
     def may_follow(self, track: Track) -> bool:
         if self._held is None:
@@ -83,8 +82,7 @@ class BodyCheck:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
 
-    def _measure(self) -> _Measured:
-        pose = self.pose()
+    def _measure(self, pose: HeadPose) -> _Measured:
         fusion = FaceBody(self.geometry)
         try:
             fusion.update(self.depth.read().points)

@@ -104,9 +104,7 @@ class FollowFace:
         )
         self.bodies = None
         if depth is not None and settings.depth:
-            self.bodies = BodyCheck(
-                depth, geometry, head.position, settings.depth_every, settings.background_scan
-            )
+            self.bodies = BodyCheck(depth, geometry, settings.depth_every, settings.background_scan)
             self.tracker.may_follow = self.bodies.may_follow
         self.controller = HeadController(geometry, head.limits)
         self.scan = SearchScan(head.limits, hold_s=settings.scan_hold_s)

@@ -80,7 +80,7 @@ def test_depth_frames_that_are_no_use_are_refused_with_the_reason():
 def test_without_usable_depth_every_face_may_be_followed_and_the_log_says_so_once(caplog):
     nothing = SimulatedDepthCamera(None, lambda: HeadPose(0.0, 0.0), max_range_m=0.0)
     nothing.open()
-    check = BodyCheck(nothing, COLOUR, lambda: HeadPose(0.0, 0.0), every=2)
+    check = BodyCheck(nothing, COLOUR, every=2)
     track = Track(Box(300, 200, 350, 260), (0.0, 0.0), 0.0, 0.0, 3, True)
     with caplog.at_level(logging.WARNING):
         for count in range(6):
@@ -92,7 +92,7 @@ def test_without_usable_depth_every_face_may_be_followed_and_the_log_says_so_onc
 
 def test_a_face_with_no_body_may_not_be_followed_through_the_check():
     faces, depth = scene((20.0, 2.0, 1.6), (8.0, 10.0, 2.5), HeadPose(16.0, 5.0))
-    check = BodyCheck(depth, COLOUR, lambda: HeadPose(16.0, 5.0))
+    check = BodyCheck(depth, COLOUR)
     check.frame(0, HeadPose(16.0, 5.0))
     person, poster = (Box(*faces[n].box) for n in ("Astronaut", "poster"))
     assert check.may_follow(Track(person, (0.0, 0.0), 0.0, 0.0, 3, True))
