@@ -135,16 +135,19 @@ def measure_pipeline(
     fps: float = 30.0,
     seed: int = 0,
     alongside: Callable[[threading.Event], dict] | None = None,
+    depth: bool = False,
 ) -> dict:
     """Follow the walking person of the simulated world in real time; the issue's figures.
 
     `alongside`, if given, runs in a thread of its own while the loop is measured (e.g.
     speech decoding) until the event it is handed is set; its figures join the result.
+    `depth`: follow with follow.depth on, the simulated depth camera seeing the world.
     """
     from app.preload import preload
     from app.tabletop import make_table_scene
     from geometry import Pinhole
     from hardware.sim import SimulatedCamera, walk_scenario
+    from hardware.sim.depth import SimulatedDepthCamera
     from perception.face_detector import FaceDetector
     from states.follow_face import FollowFace, FollowSettings
 
@@ -157,6 +160,12 @@ def measure_pipeline(
     head = world.head
     head.open()
     head.set_torque(True)
+    sensor = None
+    if depth:
+        sensor = SimulatedDepthCamera(
+            world.table, head.position, now=lambda: world.t, world=world, seed=seed
+        )
+        sensor.open()
     feed = FrameFeed(lockstep=False)
     meter = PipelineMeter()
     follow = FollowFace(
@@ -164,8 +173,9 @@ def measure_pipeline(
         Pinhole.from_fov(camera.width, camera.height, camera.fov_deg),
         FaceDetector(),
         feed.subscribe(),
-        FollowSettings(background_scan=True),
+        FollowSettings(background_scan=True, depth=depth),
         on_step=lambda step: meter.tracked(step.frame_index),
+        depth=sensor,
     )
 
     def read() -> Frame:

@@ -3,7 +3,7 @@
 
     python benchmarks/bench_follow_depth.py [--seconds 30]
 
-The loop is app/capture.py measure_pipeline's (the walking person, the demo's table, the
+The loop is app/capture.py measure_pipeline (the walking person, the demo's table, the
 live schedule: background scans), with the simulated depth camera seeing the same world.
 """
 
@@ -11,65 +11,19 @@ from __future__ import annotations
 
 import argparse
 import os
-import threading
 import time
 
 import numpy as np
 
-from app.capture import CaptureThread, PipelineMeter
+from app.capture import measure_pipeline
 from app.preload import preload
-from app.tabletop import make_table_scene
 from geometry import Pinhole
-from hardware.frame_feed import FrameFeed
-from hardware.sim import SimulatedCamera, walk_scenario
+from hardware.sim import walk_scenario
 from hardware.sim.depth import SimulatedDepthCamera
 from perception.face_body import FaceBody
-from perception.face_detector import FaceDetector
-from states.follow_face import FollowFace, FollowSettings
 
 FPS = 30.0
 TARGET_TRACKED = 0.99
-
-
-def pipeline(seconds: float, depth: bool, seed: int = 0) -> dict:
-    world = walk_scenario(seed)
-    world.table = make_table_scene(seed=seed)
-    camera = SimulatedCamera(world, 640, 480)
-    camera.open()
-    head = world.head
-    head.open()
-    head.set_torque(True)
-    sensor = SimulatedDepthCamera(
-        world.table, head.position, now=lambda: world.t, world=world, seed=seed
-    )
-    sensor.open()
-    feed = FrameFeed(lockstep=False)
-    meter = PipelineMeter()
-    follow = FollowFace(
-        head,
-        Pinhole.from_fov(camera.width, camera.height, camera.fov_deg),
-        FaceDetector(),
-        feed.subscribe(),
-        FollowSettings(background_scan=True, depth=depth),
-        on_step=lambda step: meter.tracked(step.frame_index),
-        depth=sensor,
-    )
-
-    def read():
-        world.step(1.0 / FPS)
-        return camera.read()
-
-    cancelled = threading.Event()
-    activity = threading.Thread(target=follow.run, args=(cancelled,), daemon=True)
-    activity.start()
-    capture = CaptureThread(read, feed, meter, period_s=1.0 / FPS)
-    capture.start()
-    time.sleep(seconds)
-    capture.stop()
-    stats = meter.stats()
-    cancelled.set()
-    activity.join(timeout=2.0)
-    return stats.as_dict()
 
 
 def depth_frame_ms(frames: int = 30, seed: int = 0) -> tuple[float, float]:
@@ -104,7 +58,7 @@ def main() -> None:
         f"(load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores)"
     )
     for depth in (False, True):
-        figures = pipeline(args.seconds, depth)
+        figures = measure_pipeline(seconds=args.seconds, depth=depth)
         kept = figures["tracked_fraction"]
         print(
             f"  follow.depth {'on ' if depth else 'off'}: kept {kept:.4f} (/ {TARGET_TRACKED}: "
