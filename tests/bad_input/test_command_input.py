@@ -12,6 +12,7 @@ import sys
 import threading
 
 import pytest
+from eva_cli import run_eva
 
 from app.commands.session import LONGEST_SESSION_S
 from app.report import FollowMeter
@@ -46,12 +47,7 @@ def test_a_time_stamp_beyond_any_session_is_skipped_by_line_and_the_session_ends
 ):
     commands = tmp_path / "commands.txt"
     commands.write_text("0.5 hello\n999999999 goodbye\n")
-    result = subprocess.run(
-        eva("run", "--sim", "--commands", str(commands), "--config", transcript),
-        capture_output=True,
-        text=True,
-        timeout=GUARD_S,
-    )
+    result = run_eva("run", "--sim", "--commands", commands, "--config", transcript)
     assert result.returncode == 0, result.stderr
     assert (
         f"eva: skipped {commands}:2: time stamp 999999999 s is beyond the longest session "
@@ -65,13 +61,10 @@ def test_a_time_stamp_beyond_max_s_is_skipped(tmp_path, transcript):
     commands = tmp_path / "commands.txt"
     commands.write_text("0.5 hello\n50 look left\n")
     report = tmp_path / "report.json"
-    result = subprocess.run(
-        eva("run", "--sim", "--commands", str(commands), "--max-s", "5", "--config", transcript)
-        + ["--report", str(report)],
-        capture_output=True,
-        text=True,
-        timeout=GUARD_S,
-    )
+    result = run_eva(
+        "run", "--sim", "--commands", commands, "--max-s", "5", "--config", transcript,
+        "--report", report,
+    )  # fmt: skip
     assert result.returncode == 0, result.stderr
     assert f"{commands}:2: time stamp 50 s is beyond the longest session (5 s)" in result.stderr
     written = strict_json(report.read_text())
@@ -93,9 +86,7 @@ def test_a_time_stamp_beyond_max_s_is_skipped(tmp_path, transcript):
     ],
 )
 def test_max_s_is_a_number_of_seconds_up_to_the_longest_session(max_s, why):
-    result = subprocess.run(
-        eva("run", "--sim", "--max-s", max_s), capture_output=True, text=True, timeout=60
-    )
+    result = run_eva("run", "--sim", "--max-s", max_s, timeout=60)
     assert result.returncode == 2
     assert f"argument --max-s: {why}" in result.stderr
 
@@ -107,12 +98,7 @@ def test_the_parser_knows_the_longest_session():
 def test_a_session_waiting_long_for_its_next_command_says_so(tmp_path, transcript):
     commands = tmp_path / "commands.txt"
     commands.write_text("# a long pause\n45 goodbye\n")
-    result = subprocess.run(
-        eva("run", "--sim", "--commands", str(commands), "--config", transcript),
-        capture_output=True,
-        text=True,
-        timeout=GUARD_S,
-    )
+    result = run_eva("run", "--sim", "--commands", commands, "--config", transcript)
     assert result.returncode == 0, result.stderr
     assert "eva: next command at 00:00:45 (line 2), waiting" in result.stderr
     assert result.stderr.count("waiting") == 1
