@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common
 from app.config import LimitsConfig, load_config
-from app.paths import data_dir
+from app.paths import create_private, data_dir
 from facedb import FaceDB, FaceDBError, validate_name
 
 if TYPE_CHECKING:
@@ -218,18 +218,10 @@ def _write_new(path: Path, data: bytes, out: Path) -> None:
     """Create `path` (0600; never an existing file or through a link) and write all of
     `data` to disk, or raise naming it: cv2.imwrite only warns when a write fails."""
     try:
-        flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
-        fd = os.open(path, flags, 0o600)
-        try:
-            view = memoryview(data)
-            while view:
-                written = os.write(fd, view)
-                if written == 0:
-                    raise OSError(0, "no bytes written")
-                view = view[written:]
-            os.fsync(fd)  # on disk before the swap drops the old export
-        finally:
-            os.close(fd)
+        with create_private(path) as file:  # a buffered write() writes all of it or raises
+            file.write(data)
+            file.flush()
+            os.fsync(file.fileno())  # on disk before the swap drops the old export
     except OSError as err:
         raise FaceDBError(
             f"{out / path.name}: cannot write ({err.strerror}); nothing exported, "
