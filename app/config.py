@@ -85,7 +85,7 @@ class FollowConfig:
 @dataclass
 class SimConfig:
     seed: int = 0
-    scenario: str = "walk"  # "walk" or "poster"
+    scenario: str = "walk"  # walk, poster, turn or demo (hardware/sim/scenarios.py)
     fps: float = 30.0
 
 
@@ -171,7 +171,7 @@ CHOICES = {
     ("speech", "language"): ("en", "de"),
     ("speech", "adaptation"): ("none", "espeak"),
     ("speaker", "kind"): ("auto", "espeak", "transcript"),
-    ("sim", "scenario"): ("walk", "poster"),
+    ("sim", "scenario"): ("walk", "poster", "turn", "demo"),
     ("ros", "camera"): ("annotated", "raw", "off"),
 }
 

@@ -17,7 +17,15 @@ from hardware.frame_feed import FrameFeed
 from hardware.opencv_camera import OpenCVCamera
 from hardware.pcd_camera import PcdCamera
 from hardware.protocols import JointLimits
-from hardware.sim import SimulatedCamera, SimulatedHead, World, poster_scenario, walk_scenario
+from hardware.sim import (
+    SimulatedCamera,
+    SimulatedHead,
+    World,
+    demo_scenario,
+    poster_scenario,
+    turn_scenario,
+    walk_scenario,
+)
 from hardware.sim.depth import SimulatedDepthCamera
 from hardware.speaker import make_speaker
 from perception.face_detector import FaceDetector
@@ -28,7 +36,12 @@ from states.learn_person import LearnSettings
 from states.people import FaceSettings, People
 from states.robot import Robot
 
-SCENARIOS = {"walk": walk_scenario, "poster": poster_scenario}
+SCENARIOS = {
+    "walk": walk_scenario,
+    "poster": poster_scenario,
+    "turn": turn_scenario,
+    "demo": demo_scenario,
+}
 
 
 class SimClock:
@@ -158,13 +171,13 @@ def _build_devices(config: Config, simulated: bool) -> Build:
     detector = build_detector(config)
     fov = (config.camera.fov_deg[0], config.camera.fov_deg[1])
     if simulated or config.head.kind == "sim":
-        head = SimulatedHead(
+        world = SCENARIOS[config.sim.scenario](seed=config.sim.seed)
+        world.head = head = SimulatedHead(
             limits=limits_of(config),
             max_speed_dps=config.head.max_speed_dps,
             max_accel_dps2=config.head.max_accel_dps2,
+            start=world.start_pose,
         )
-        world = SCENARIOS[config.sim.scenario](seed=config.sim.seed)
-        world.head = head
         camera = SimulatedCamera(
             world,
             width=config.camera.width,

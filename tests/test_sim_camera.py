@@ -13,11 +13,13 @@ from hardware.sim.scenarios import (
     ASTRONAUT,
     POSTER_NAME,
     astronaut,
+    astronaut_face,
     poster_scenario,
     second_person,
     walk_scenario,
 )
-from hardware.sim.world import Waypoint, World
+from hardware.sim.world import Person, Waypoint, World
+from perception.geometry import Box
 
 CASCADE = cv2.CascadeClassifier(cv2.data.haarcascades + "haarcascade_frontalface_default.xml")
 FX = 320 / math.tan(math.radians(29.0))
@@ -101,6 +103,37 @@ def test_poster_and_second_person_are_found_too():
     for truth in truths:
         assert truth.in_view
         assert any(iou(box, truth.box) > 0.5 for box in boxes), truth.name
+
+
+def test_a_person_turned_round_shows_the_back_of_the_head_and_no_face():
+    world = World()
+    world.add_person(astronaut([Waypoint(0.0, 0.0, 0.0, 1.5)], turned_away=((1.0, 4.0),)))
+    camera = camera_for(world, noise_sigma=0.0, lighting_drift=0.0)
+    pose = HeadPose(0.0, 0.0)
+    facing = camera.render(pose)
+    world.t = 2.0
+    (truth,) = world.truth(pose, 640, 480, (58.0, 45.0))
+    assert not truth.facing
+    turned = camera.render(pose)
+    assert any(iou(box, truth.box) > 0.5 for box in detect(facing)) and detect(turned) == []
+    # the middle of the head: eyes, nose and mouth facing; one shaded colour from behind
+    middle = Box(*truth.box).scaled(0.5)
+    x1, y1, x2, y2 = round(middle.x1), round(middle.y1), round(middle.x2), round(middle.y2)
+    spread = [
+        float(image[y1:y2, x1:x2].reshape(-1, 3).std(axis=0).max()) for image in (facing, turned)
+    ]
+    assert spread[1] < 0.5 * spread[0], spread
+    world.t = 4.0  # the turn is over
+    assert world.truth(pose, 640, 480, (58.0, 45.0))[0].facing
+
+
+def test_a_turn_must_end_after_it_starts_and_a_poster_cannot_turn():
+    with pytest.raises(ValueError, match="must end after it starts"):
+        astronaut([Waypoint(0.0, 0.0, 0.0, 1.5)], turned_away=((3.0, 1.0),))
+    with pytest.raises(ValueError, match="poster cannot turn"):
+        Person(
+            "p", astronaut_face(), [Waypoint(0.0, 0, 0, 2)], is_poster=True, turned_away=((0, 1),)
+        )
 
 
 def test_the_face_is_drawn_where_the_truth_says():

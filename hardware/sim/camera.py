@@ -160,7 +160,9 @@ class SimulatedCamera:
             _draw_paper(image, sx, sy, sprite_w, sprite_h, ppm_x, ppm_y)
         else:
             _draw_body(image, person, sprite.skin, cx, y2, ppm_x, ppm_y)
-        sprite.paste(image, sx, sy, sprite_w, sprite_h)
+        sprite.paste(
+            image, sx, sy, sprite_w, sprite_h, sprite.bgra if truth.facing else sprite.back
+        )
 
     def _sprite(self, person: Person) -> _Sprite:
         if person not in self._sprites:
@@ -182,7 +184,8 @@ class SimulatedCamera:
 
 
 class _Sprite:
-    """A person's face image with its opacity, ready to be scaled onto a frame."""
+    """A person's face image with its opacity, ready to be scaled onto a frame, and the
+    back of their head (the head's outline in the colour of their hair)."""
 
     def __init__(self, person: Person):
         face = person.face_bgr
@@ -201,14 +204,17 @@ class _Sprite:
             round(w * (left + 0.2 * (right - left))) : round(w * (left + 0.8 * (right - left))),
         ]
         self.skin = tuple(float(c) for c in np.median(cheeks.reshape(-1, 3), axis=0))
+        self.back = _back_of_head(face, alpha)
 
-    def paste(self, image: np.ndarray, x: float, y: float, w: float, h: float) -> None:
+    def paste(
+        self, image: np.ndarray, x: float, y: float, w: float, h: float, bgra: np.ndarray
+    ) -> None:
         x0, y0, x1, y1 = round(x), round(y), round(x + w), round(y + h)
         if x1 <= x0 or y1 <= y0:
             return
-        shrinking = (x1 - x0) < self.bgra.shape[1]
+        shrinking = (x1 - x0) < bgra.shape[1]
         scaled = cv2.resize(
-            self.bgra,
+            bgra,
             (x1 - x0, y1 - y0),
             interpolation=cv2.INTER_AREA if shrinking else cv2.INTER_LINEAR,
         )
@@ -222,6 +228,19 @@ class _Sprite:
         region = image[cy0:cy1, cx0:cx1]
         blended = region.astype(np.float32) * (1.0 - alpha) + part[..., :3] * alpha
         region[:] = np.clip(blended + 0.5, 0, 255).astype(np.uint8)
+
+
+def _back_of_head(face: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    """The head seen from behind: its outline filled with the hair's colour (the median
+    of the head's top fifth), shaded darker towards the edges like a round head."""
+    h, w = alpha.shape
+    top = face[: max(h // 5, 1)][alpha[: max(h // 5, 1)] > 0.5]
+    hair = np.median(top, axis=0) if len(top) else np.array([40.0, 40.0, 45.0])
+    yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+    r2 = ((xx - w / 2) / (w / 2)) ** 2 + ((yy - h / 2) / (h / 2)) ** 2
+    shade = 1.0 - 0.35 * np.clip(r2, 0.0, 1.0)
+    colour = hair.astype(np.float32)[None, None, :] * shade[..., None]
+    return np.dstack([colour, alpha])
 
 
 def _fixed(x: float) -> int:

@@ -16,7 +16,7 @@ import numpy as np
 from skimage import data
 
 from hardware.image_files import read_image
-from hardware.protocols import JointLimits
+from hardware.protocols import HeadPose, JointLimits
 from hardware.sim.world import FACE_BOX_IN_IMAGE, Person, Waypoint, World
 
 ASTRONAUT = "Astronaut"
@@ -119,9 +119,20 @@ def _frozen(array: np.ndarray) -> np.ndarray:
     return array
 
 
-def astronaut(path: Sequence[Waypoint], name: str = ASTRONAUT) -> Person:
-    """The astronaut, in her blue flight suit, walking path."""
-    return Person(name, astronaut_face(), path, ASTRONAUT_SUIT_BGR, face_alpha=astronaut_alpha())
+def astronaut(
+    path: Sequence[Waypoint],
+    name: str = ASTRONAUT,
+    turned_away: Sequence[tuple[float, float]] = (),
+) -> Person:
+    """The astronaut, in her blue flight suit, walking path (turned round at those times)."""
+    return Person(
+        name,
+        astronaut_face(),
+        path,
+        ASTRONAUT_SUIT_BGR,
+        face_alpha=astronaut_alpha(),
+        turned_away=turned_away,
+    )
 
 
 def second_person(path: Sequence[Waypoint], name: str = SECOND_PERSON) -> Person:
@@ -190,4 +201,57 @@ def poster_scenario(seed: int = 0) -> World:
         POSTER_NAME,
     )
     world.add_person(astronaut(POSTER_WALK_PATH))
+    return world
+
+
+# turn_scenario: Anna stands before the head alone (long enough to be learnt), a stranger
+# comes to stand beside her, then Anna turns round for 3 s (the back of her head to the
+# head) while walking a little to her side, and faces the head again.
+TURN_NAME = "Anna"
+TURN_AWAY = (11.0, 14.0)
+TURN_PATH = (
+    Waypoint(0.0, 0.0, 2.0, 1.6),
+    Waypoint(TURN_AWAY[0], 0.0, 2.0, 1.6),
+    Waypoint(TURN_AWAY[1], 10.0, 2.0, 1.7),
+)
+STRANGER_PATH = (
+    Waypoint(0.0, -60.0, 0.0, 2.0),
+    Waypoint(6.0, -60.0, 0.0, 2.0),
+    Waypoint(8.0, -24.0, 0.0, 2.0),
+)
+
+
+def turn_scenario(seed: int = 0) -> World:
+    """Anna (the astronaut) turns away during TURN_AWAY, a stranger (SECOND_PERSON) beside her
+    from 8 s on."""
+    world = World(seed=seed)
+    world.add_person(astronaut(TURN_PATH, TURN_NAME, turned_away=(TURN_AWAY,)))
+    world.add_person(second_person(STRANGER_PATH))
+    return world
+
+
+# demo_scenario: the head first faces only a poster; the person comes in from its left,
+# walks, turns round for 3 s while followed, leaves the head's reach and comes back to
+# stand where WALK_PATH ends (the demo's "look left" and "learn person" find them there).
+DEMO_POSTER = Waypoint(0.0, -40.0, 8.0, 2.5)
+DEMO_TURN = (13.0, 16.0)
+DEMO_PATH = (
+    Waypoint(0.0, 40.0, 2.0, 1.8),
+    Waypoint(1.0, 40.0, 2.0, 1.8),
+    Waypoint(4.0, -20.0, 2.0, 1.6),  # in view of the head at the poster from 3.55 s on
+    Waypoint(11.0, 30.0, 5.0, 1.4),
+    Waypoint(DEMO_TURN[0], 30.0, 5.0, 1.4),
+    Waypoint(DEMO_TURN[1], 40.0, 4.0, 1.5),
+    *WALK_PATH[-4:],  # to azimuth 45 by 17 s, out of reach and back
+)
+
+
+def demo_scenario(seed: int = 0) -> World:
+    """ASTRONAUT walks DEMO_PATH, turned away during DEMO_TURN; the head starts facing a
+    poster of another face, the person not yet in view."""
+    world = World(seed=seed, start_pose=HeadPose(DEMO_POSTER.azimuth, DEMO_POSTER.elevation))
+    world.add_poster(
+        second_face(), DEMO_POSTER.azimuth, DEMO_POSTER.elevation, DEMO_POSTER.distance_m
+    )
+    world.add_person(astronaut(DEMO_PATH, turned_away=(DEMO_TURN,)))
     return world

@@ -51,6 +51,9 @@ class Person:
     # Opacity of the head in face_bgr (HxW float 0..1); None: an oval for a
     # person, the whole rectangle for a poster.
     face_alpha: np.ndarray | None = None
+    # (start, end) times when the person has turned round: the camera sees the back of
+    # their head, no face; their body stands where it stood.
+    turned_away: Sequence[tuple[float, float]] = ()
     _times: np.ndarray = field(init=False, repr=False)
     _places: np.ndarray = field(init=False, repr=False)  # azimuth, elevation, distance per row
 
@@ -70,6 +73,15 @@ class Person:
             raise ValueError(f"{self.name}: face_bgr must be an HxWx3 uint8 BGR image")
         if self.face_alpha is not None and self.face_alpha.shape != self.face_bgr.shape[:2]:
             raise ValueError(f"{self.name}: face_alpha must be HxW like face_bgr")
+        self.turned_away = tuple((float(a), float(b)) for a, b in self.turned_away)
+        if any(b < a for a, b in self.turned_away):
+            raise ValueError(f"{self.name}: a turn must end after it starts")
+        if self.turned_away and self.is_poster:
+            raise ValueError(f"{self.name}: a poster cannot turn round")
+
+    def facing(self, t: float) -> bool:
+        """Whether the person's face is towards the head at time t."""
+        return not any(a <= t < b for a, b in self.turned_away)
 
     def at(self, t: float) -> Waypoint:
         """The interpolated waypoint at time t."""
@@ -101,6 +113,7 @@ class FaceTruth:
     in_reach: bool  # the face direction lies within the head's joint limits
     is_poster: bool = False
     distance_m: float = 0.0
+    facing: bool = True  # False while the person has turned round: no face to see
 
 
 def face_box(
@@ -130,10 +143,13 @@ class World:
         seed: int = 0,
         table: TableScene | None = None,
         room: Room | None = None,
+        start_pose: HeadPose | None = None,
     ):
+        """`start_pose`: where a session's head first looks (None: straight ahead)."""
         self.seed = seed
+        self.start_pose = start_pose
         self.t = 0.0
-        self.head = head or SimulatedHead()
+        self.head = head or SimulatedHead(start=start_pose)
         self.panorama = panorama or make_panorama(seed)
         self.room = room or Room.of_seed(seed)
         self.people: list[Person] = list(people)
@@ -197,6 +213,7 @@ class World:
                     and limits.tilt_min <= place.elevation <= limits.tilt_max,
                     is_poster=person.is_poster,
                     distance_m=place.distance_m,
+                    facing=person.facing(self.t),
                 )
             )
         return faces
