@@ -5,7 +5,10 @@ c = -1.5, c' = -3.0); this is our reading of how they act, parallel to their fac
 (alg. III.2, perception/face_filter.py):
 
 - each frame's people are matched to the tracks one to one by the Hungarian method on the
-  distance between ground points, within `gate_m`;
+  distance between their head centres, within `gate_m` (in the head's world frame when
+  the frame's rotation is given: a head that turns moves everyone in the sensor's frame).
+  Heads, not ground points: a person near the camera hides most of the floor, and a
+  ground plane fitted to the little left tilts and throws the ground point about;
 - a matched track's count k rises by v when the detection was confirmed by the classifier
   (HOG) and by v' when depth alone vouched for it (no colour); it is capped at kmax;
 - a track that misses falls by c while it is true (k >= kmin: a person hidden for a few
@@ -37,12 +40,14 @@ class ClusterFilterSettings:
 
 @dataclass(frozen=True)
 class PersonTrack:
-    """A tracked person: a stable id, the count k, the latest detection (None on a miss)."""
+    """A tracked person: a stable id, the count k, the latest detection (kept on a miss,
+    `seen` False) and where its head was (in the tracking frame)."""
 
     id: int
     k: float
     person: Person
     seen: bool
+    place: tuple[float, float, float]
 
 
 class PersonTracks:
@@ -54,25 +59,33 @@ class PersonTracks:
         self.tracks_: list[PersonTrack] = []
         self._next_id = 1
 
-    def step(self, people: tuple[Person, ...] | list[Person]) -> list[PersonTrack]:
-        """Update with one frame's people; returns the true tracks."""
+    def step(
+        self, people: tuple[Person, ...] | list[Person], rotation: np.ndarray | None = None
+    ) -> list[PersonTrack]:
+        """Update with one frame's people; returns the true tracks. `rotation`: the
+        frame's world-to-sensor rotation (geometry.head_frame.head_rotation), so people
+        are tracked where they stand in the room; None tracks in the sensor's frame."""
         s = self.settings
-        pairs = self._assign(people)
+        places = np.array([p.head_centre for p in people], float).reshape(-1, 3)
+        if rotation is not None:
+            places = places @ rotation  # R^T p, row by row
+        pairs = self._assign(places)
         matched = {t: d for t, d in pairs}
         kept = []
         for t, track in enumerate(self.tracks_):
             if t in matched:
-                person = people[matched[t]]
-                k = min(track.k + self._gain(person), s.kmax)
-                kept.append(PersonTrack(track.id, k, person, True))
+                d = matched[t]
+                k = min(track.k + self._gain(people[d]), s.kmax)
+                kept.append(PersonTrack(track.id, k, people[d], True, tuple(places[d])))
                 continue
             k = track.k + (s.c if track.k >= s.kmin else s.c_tentative)
             if k > 0:
-                kept.append(PersonTrack(track.id, k, track.person, False))
+                kept.append(PersonTrack(track.id, k, track.person, False, track.place))
         used = set(matched.values())
         for d, person in enumerate(people):
             if d not in used:
-                kept.append(PersonTrack(self._next_id, self._gain(person), person, True))
+                place = tuple(places[d])
+                kept.append(PersonTrack(self._next_id, self._gain(person), person, True, place))
                 self._next_id += 1
         self.tracks_ = kept
         return self.true_tracks()
@@ -83,13 +96,12 @@ class PersonTracks:
     def _gain(self, person: Person) -> float:
         return self.settings.v if person.hog_score is not None else self.settings.v_depth_only
 
-    def _assign(self, people) -> list[tuple[int, int]]:
-        if not self.tracks_ or not len(people):
+    def _assign(self, new: np.ndarray) -> list[tuple[int, int]]:
+        if not self.tracks_ or not len(new):
             return []
         from scipy.optimize import linear_sum_assignment
 
-        old = np.array([t.person.ground_point for t in self.tracks_])
-        new = np.array([p.ground_point for p in people])
+        old = np.array([t.place for t in self.tracks_])
         distance = np.linalg.norm(old[:, None] - new[None], axis=2)
         cost = np.where(distance <= self.settings.gate_m, distance, 1e6)
         rows, cols = linear_sum_assignment(cost)

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from geometry import Pinhole
+from geometry.head_frame import head_rotation as rotation_of
 from hardware.depth_protocol import DepthFrame
 from hardware.protocols import DeviceError, HeadPose
 
@@ -82,10 +83,7 @@ def _turn(yaw_deg: float) -> np.ndarray:
 
 def head_rotation(pose: HeadPose) -> np.ndarray:
     """World-to-camera rotation (rows: right, down, forward) for a head pose."""
-    p, t = math.radians(pose.pan), math.radians(pose.tilt)
-    forward = np.array([math.cos(t) * math.cos(p), math.cos(t) * math.sin(p), math.sin(t)])
-    right = np.array([math.sin(p), -math.cos(p), 0.0])
-    return np.stack([right, np.cross(forward, right), forward])
+    return rotation_of(pose.pan, pose.tilt)
 
 
 class SimulatedDepthCamera:
