@@ -43,7 +43,7 @@ class FrameEvent:
     t: float
     pose: HeadPose
     state: str
-    truth: tuple[dict, ...]  # simulated faces: name, center, in_view, in_reach, is_poster
+    truth: tuple[dict, ...]  # simulated faces: app/recording.truth_dict's keys
 
 
 @dataclass(frozen=True)
@@ -151,6 +151,8 @@ def truth_dict(truth) -> dict:
         "in_view": bool(data["in_view"]),
         "in_reach": bool(data["in_reach"]),
         "is_poster": bool(data.get("is_poster", False)),
+        "box": [float(x) for x in data["box"]],
+        "facing": bool(data.get("facing", True)),
     }
 
 

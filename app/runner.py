@@ -233,5 +233,6 @@ def make_report(session: Session, chart, wall_s: float) -> dict:
         report["heard"] = list(heard)  # what a recogniser made of each utterance
     if isinstance(session, LockstepSession):
         report["follow"] = session.meter.summary()
+        report["people"] = session.people.summary()
         report["sim_s"] = round(session.now(), 3)
     return report

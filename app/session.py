@@ -21,7 +21,7 @@ from app.capture import CaptureThread, PipelineMeter
 from app.overlay import Sighting, VideoSink, annotate
 from app.preload import preload_in_background
 from app.recording import Recorder, truth_dict
-from app.report import FollowMeter
+from app.report import FollowMeter, PeopleMeter
 from app.status import Person, StatusBoard, thumbnail
 from hardware.protocols import Frame, HeadPose
 from speech.command_file import TimedCommand
@@ -241,6 +241,7 @@ class LockstepSession(Session):
     def __init__(self, robot: Robot, language, schedule, **kwargs):
         super().__init__(robot, language, schedule, **kwargs)
         self.meter = FollowMeter(robot.camera.width, robot.camera.height)
+        self.people = PeopleMeter()
 
     def _capture(self) -> tuple[Frame, list[dict]] | None:
         """The next frame and the true faces in it; None when there are no more."""
@@ -267,15 +268,17 @@ class LockstepSession(Session):
                 self.status.frame(frame, chart.state_id, pose, sighting)
             self.robot.frames.publish(frame)
             state = chart.state_id
-            self._record(frame, state, sighting)
+            step = self._record(frame, state, sighting)
             if self.recorder is not None:
                 self.recorder.frame_event(frame, self.robot.head.position(), state, truths)
             if state == "follow_face":
                 following = True
                 self._measure(frame.t, truths)
+                self.people.add(frame.t, step, truths)
             elif following:
                 following = False
                 self.meter.pause()
+                self.people.pause()
         self._finish()
         if self.recorder is not None:
             self.recorder.close(self.now())

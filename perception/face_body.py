@@ -22,7 +22,7 @@ import numpy as np
 
 from geometry import Pinhole
 from perception.geometry import Box
-from perception.people_depth import PeopleSettings, detect_people
+from perception.people_depth import PeopleSettings, Person, detect_people
 from perception.pointcloud import Cloud, CloudError
 
 
@@ -53,7 +53,8 @@ class FaceBody:
         self.colour = colour
         self.settings = settings or BodySettings()
         self.people = people
-        self.regions_: tuple[HeadRegion, ...] = ()
+        self.people_: tuple[Person, ...] = ()
+        self.regions_: tuple[HeadRegion, ...] = ()  # one per person of people_
         self._u = self._v = self._z = np.empty(0, np.float32)
 
     def update(self, points: np.ndarray) -> None:
@@ -65,7 +66,7 @@ class FaceBody:
         People are found by depth alone (people_depth's rule without colour): HOG wants
         the colour camera's view of the body, which the depth frame's own colours are not
         (the simulated camera's are flat shades, on which HOG turns every person down)."""
-        self.regions_ = ()
+        self.people_, self.regions_ = (), ()
         self._u = self._v = self._z = np.empty(0, np.float32)
         points = np.asarray(points)
         if points.ndim != 3 or points.shape[2] != 3 or min(points.shape[:2]) < 2:
@@ -75,7 +76,9 @@ class FaceBody:
         h, w = points.shape[:2]
         cloud = Cloud(points.reshape(-1, 3), None, width=w, height=h)
         scene = detect_people(cloud, settings=self.people)  # CloudError: no measured point
-        self.regions_ = tuple(r for p in scene.people if (r := self._region(p.head_centre)))
+        heads = [(p, r) for p in scene.people if (r := self.region(p.head_centre))]
+        self.people_ = tuple(p for p, _ in heads)
+        self.regions_ = tuple(r for _, r in heads)
         s = self.settings.stride
         sample = points[::s, ::s].reshape(-1, 3)
         sample = sample[np.isfinite(sample[:, 2]) & (sample[:, 2] > 0)]
@@ -85,14 +88,19 @@ class FaceBody:
     def on_body(self, box: Box) -> bool:
         """Whether a face box of the colour image (at the depth frame's head pose) lies on
         one of the frame's heads, at that head's depth."""
+        return self.head_of(box) is not None
+
+    def head_of(self, box: Box) -> int | None:
+        """The index (in people_ and regions_) of the head a face box lies on, at that
+        head's depth; None when it lies on none."""
         cx, cy = box.center
-        for region in self.regions_:
-            r = region.box.scaled(1.0 + 2.0 * self.settings.margin)
-            if r.x1 <= cx <= r.x2 and r.y1 <= cy <= r.y2:
-                z = self.depth_at(box)
+        z = None
+        for i, region in enumerate(self.regions_):
+            if region.box.scaled(1.0 + 2.0 * self.settings.margin).contains(cx, cy):
+                z = self.depth_at(box) if z is None else z
                 if z is not None and abs(z - region.depth_m) <= self.settings.depth_tolerance_m:
-                    return True
-        return False
+                    return i
+        return None
 
     def depth_at(self, box: Box) -> float | None:
         """The median depth measured behind the middle half of a colour-image box (None
@@ -106,7 +114,7 @@ class FaceBody:
         )
         return float(np.median(self._z[inside])) if inside.any() else None
 
-    def _region(self, centre: tuple[float, float, float]) -> HeadRegion | None:
+    def region(self, centre: tuple[float, float, float]) -> HeadRegion | None:
         """The head about `centre` (camera frame) in the colour image: a square as wide
         as a head (people_depth's head_m), or None behind the camera."""
         x, y, z = centre

@@ -44,6 +44,9 @@ class Box:
         union = self.area + other.area - inter
         return inter / union if union > 0 else 0.0
 
+    def contains(self, x: float, y: float) -> bool:
+        return self.x1 <= x <= self.x2 and self.y1 <= y <= self.y2
+
     def scaled(self, factor: float) -> Box:
         """The box grown (factor > 1) or shrunk about its centre."""
         cx, cy = self.center

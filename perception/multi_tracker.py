@@ -8,7 +8,8 @@ detections start new tracks. The followed target is the named person when a
 `name_of` callback names one, else the largest (closest) confirmed face, and
 it does not switch while that face is still tracked. A `may_follow` hook (a face on a
 person's body: states/follow_depth.py) can keep a face from becoming the target; it
-is not asked again about the target while it is tracked.
+is not asked again about the target while it is tracked. A `name_carried` hook names a
+new face before the recogniser is asked (the name its body's earlier face was given).
 """
 
 from __future__ import annotations
@@ -66,6 +67,8 @@ class MultiTracker:
         self.target_name = target_name
         # may_follow(track): whether this face may become the target (None: any may)
         self.may_follow: Callable[[Track], bool] | None = None
+        # name_carried(track): a name known for this face without recognising it, or None
+        self.name_carried: Callable[[Track], str | None] | None = None
         self._trackers: dict[int, BoxTracker] = {}
         self._names: dict[int, str | None] = {}
         self._next_id = 1
@@ -149,12 +152,15 @@ class MultiTracker:
         }
 
     def _name_new(self, tracks: list[Track], image: np.ndarray | None) -> None:
-        """Ask the recogniser about tracks not named yet (new or still uncertain)."""
-        if self.name_of is None or image is None:
-            return
+        """Name the tracks not named yet (new or still uncertain): the name carried, else
+        the recogniser's."""
         for track in tracks:
-            if self._names.get(track.track_id) is None and track.detected:
-                self._names[track.track_id] = self.name_of(track.track_id, image, track.box)
+            if self._names.get(track.track_id) is not None or not track.detected:
+                continue
+            name = self.name_carried(track) if self.name_carried is not None else None
+            if name is None and self.name_of is not None and image is not None:
+                name = self.name_of(track.track_id, image, track.box)
+            self._names[track.track_id] = name
 
     def _select(self, tracks: list[Track]) -> Track | None:
         by_id = {track.track_id: track for track in tracks}

@@ -18,7 +18,7 @@ from states.classify_object import ClassifyObject, FindObject
 from states.follow_face import FollowFace
 from states.frame_clock import FrameClock, FrameSynchronisedDepth
 from states.learn_person import LearnPerson, who_am_i
-from states.replies import say
+from states.replies import lost_sentence, say
 from states.robot import Robot
 
 # Frames "who am I" looks at: enough to outvote a blink, short enough to feel instant.
@@ -39,6 +39,7 @@ def follow(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
         target_name=slots.get("name"),
         goals=robot.goals,
         depth=robot.depth,
+        on_lost=lambda name: robot.speaker.say(lost_sentence(robot.language, name)),
     )
 
     def run(cancelled: threading.Event) -> None:

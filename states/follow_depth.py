@@ -1,23 +1,34 @@
-"""Depth for the follow loop (follow.depth): which tracked faces lie on a person's body.
+"""Depth for the follow loop (follow.depth): faces on bodies, and the followed person's body.
 
 A depth frame and its people cost some 30-40 ms, more than a 30 Hz frame has, so one is
 taken every `every`-th frame: in the frame loop in the lockstep simulated world (a seed
 gives the same session every time), in a worker thread on live cameras (the frames it
-takes are not lost). A face is judged against the head regions of the last depth frame,
-moved by the head's turn since that frame. A depth camera that fails or gives a frame
-that is no use (all NaN, not a grid) is named once in the log, and until a good frame
-comes every face is judged on colour alone, as without depth.
+takes are not lost). The people of each depth frame are tracked over frames (Starke's
+cluster filter, perception/person_tracks.py), and the face followed is tied to the
+person track under it (Starke's fusion, alg. III.3): that person is then the one
+followed. While their face is turned away or hidden, the head points at their head
+region, only a face on their head may become the followed one, and it takes the name
+the person's earlier face was given. A person track that ends is reported once (`lost`).
+
+A face is judged against the head regions of the last depth frame, moved by the head's
+turn since that frame. A depth camera that fails or gives a frame that is no use (all
+NaN, not a grid) is named once in the log, and until a good frame comes every face is
+judged on colour alone, as without depth.
 """
 
 from __future__ import annotations
 
 import logging
 from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
 
 from geometry import Pinhole
+from geometry.head_frame import head_rotation
 from hardware.depth_protocol import DepthCamera
 from hardware.protocols import DeviceError, HeadPose
-from perception.face_body import FaceBody
+from perception.face_body import FaceBody, HeadRegion
+from perception.geometry import Box
+from perception.person_tracks import PersonTracks
 from perception.pointcloud import CloudError
 from perception.tracker import Track
 
@@ -27,8 +38,18 @@ log = logging.getLogger(__name__)
 _Measured = tuple[HeadPose, FaceBody | None, Exception | None]
 
 
+@dataclass(frozen=True)
+class Lost:
+    """The followed person's track ended: who it was (None: not named)."""
+
+    person_id: int
+    name: str | None
+
+
 class BodyCheck:
-    """`may_follow(track)`: the tracked face is on a person (MultiTracker's hook)."""
+    """`may_follow(track)`: the tracked face is on a person (MultiTracker's hook);
+    `follow(track, name)` ties the followed face to its person; `held_head()` is where
+    that person's head is while no face is followed."""
 
     def __init__(
         self,
@@ -41,8 +62,15 @@ class BodyCheck:
         self.geometry = geometry
         self.every = every
         self.background = background
+        self.person_id: int | None = None  # the followed person's track
         self._now = HeadPose(0.0, 0.0)
         self._held: _Measured | None = None
+        self._ids: tuple[int, ...] = ()  # the person track of each of the fusion's people
+        self._true: set[int] = set()  # the true (confirmed) person tracks
+        self._people = PersonTracks()
+        self._heads: dict[int, tuple[HeadPose, HeadRegion]] = {}  # last seen, per true track
+        self._names: dict[int, str] = {}  # what the faces on a person track were named
+        self._lost: Lost | None = None
         self._warned = False
         self._pool: ThreadPoolExecutor | None = None
         self._job: Future | None = None
@@ -66,21 +94,75 @@ class BodyCheck:
             self._job = self._pool.submit(self._measure, pose)
 
     def may_follow(self, track: Track) -> bool:
+        """A face may be followed when it lies on a person's head; while a person is
+        followed, only on theirs."""
         if self._held is None:
             return False  # the first depth frame is still being measured
-        at, fusion, _ = self._held
-        if fusion is None:
+        if self._held[1] is None:
             return True  # no use: colour alone
-        u, v = track.box.center
-        # where the face was in the image when the depth frame was taken
-        du, dv = self.geometry.shift_for_turn(
-            u, v, at.pan - self._now.pan, at.tilt - self._now.tilt
-        )
-        return fusion.on_body(track.box.shifted(du, dv))
+        person = self._person_under(track.box)
+        return person is not None and self.person_id in (None, person)
+
+    def follow(self, track: Track | None, name: str | None) -> None:
+        """The face followed on this frame (and its name): the person under it is the one
+        followed from now on, and carries the name. While a face is followed, a person
+        track that ended is no loss to report (a new one forms under the face)."""
+        if track is not None:
+            self._lost = None
+        if track is None or not track.detected:
+            return
+        person = self._person_under(track.box)
+        if person not in self._true:
+            return  # a tentative track may still be a passing false one
+        self.person_id = person
+        if name is not None:
+            self._names[person] = name
+
+    def name_on(self, track: Track) -> str | None:
+        """The name a face was given earlier on the person under this face (a face that
+        comes back after a turn), or None."""
+        person = self._person_under(track.box)
+        return self._names.get(person) if person is not None else None
+
+    def held_head(self) -> Box | None:
+        """The followed person's head region in the image now (None: no one is followed)."""
+        if self.person_id not in self._heads:
+            return None
+        at, region = self._heads[self.person_id]
+        return self._now_box(region.box, at)
+
+    def head_regions(self) -> list[Box]:
+        """The head regions of every tracked person, in the image now: where faces are
+        looked for."""
+        return [self._now_box(region.box, at) for at, region in self._heads.values()]
+
+    def lost(self) -> Lost | None:
+        """The followed person's track ended since the last call (once), else None."""
+        lost, self._lost = self._lost, None
+        return lost
 
     def close(self) -> None:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
+
+    def _person_under(self, box: Box) -> int | None:
+        """The person track whose head a face box (seen now) lies on, at that head's
+        depth, in the last depth frame."""
+        if self._held is None or self._held[1] is None:
+            return None
+        at, fusion, _ = self._held
+        du, dv = self._shift(box.center, self._now, at)
+        index = fusion.head_of(box.shifted(du, dv))
+        return self._ids[index] if index is not None else None
+
+    def _now_box(self, box: Box, at: HeadPose) -> Box:
+        """A box seen from pose `at`, where it is seen from the head's pose now."""
+        du, dv = self._shift(box.center, at, self._now)
+        return box.shifted(du, dv)
+
+    def _shift(self, centre: tuple[float, float], seen: HeadPose, to: HeadPose):
+        u, v = centre
+        return self.geometry.shift_for_turn(u, v, to.pan - seen.pan, to.tilt - seen.tilt)
 
     def _measure(self, pose: HeadPose) -> _Measured:
         fusion = FaceBody(self.geometry)
@@ -92,7 +174,19 @@ class BodyCheck:
 
     def _hold(self, measured: _Measured) -> None:
         self._held = measured
-        err = measured[2]
+        at, fusion, err = measured
         if err is not None and not self._warned:
             self._warned = True
             log.warning("%s: following on colour alone until a good depth frame comes", err)
+        people = fusion.people_ if fusion is not None else ()
+        self._people.step(people, head_rotation(at.pan, at.tilt))
+        ids = {id(t.person): t.id for t in self._people.tracks_ if t.seen}
+        self._ids = tuple(ids[id(p)] for p in people)
+        self._true = true = {t.id for t in self._people.true_tracks()}
+        for person_id, region in zip(self._ids, fusion.regions_ if fusion else (), strict=True):
+            self._heads[person_id] = (at, region)
+        self._heads = {i: head for i, head in self._heads.items() if i in true}
+        if self.person_id is not None and self.person_id not in true:
+            self._lost = Lost(self.person_id, self._names.get(self.person_id))
+            self.person_id = None
+        self._names = {i: name for i, name in self._names.items() if i in true}

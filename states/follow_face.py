@@ -18,7 +18,7 @@ from hardware.depth_protocol import DepthCamera
 from hardware.frame_feed import Subscription
 from hardware.protocols import Frame, HeadPose, PanTiltHead
 from perception.face_detector import FaceDetector
-from perception.geometry import Detection
+from perception.geometry import Box, Detection
 from perception.multi_tracker import MultiTracker, NameOf
 from perception.tracker import Track
 from states.follow_depth import BodyCheck
@@ -64,6 +64,10 @@ class FollowStep:
     scanning: bool
     tracks: tuple[Track, ...] = ()  # every face tracked on this frame, the followed one too
     names: tuple[tuple[int, str], ...] = ()  # (track id, name) of the tracks recognised
+    # follow.depth: the followed person's track, and its head region while no face is
+    # followed (the head points there)
+    person_id: int | None = None
+    body: Box | None = None
 
 
 class FollowFace:
@@ -82,12 +86,14 @@ class FollowFace:
         target_name: str | None = None,
         goals: GoalSender | None = None,
         depth: DepthCamera | None = None,
+        on_lost: Callable[[str | None], None] | None = None,
     ):
         """`name_of(track_id, image, box)` names a face (or None); with `target_name`
         the person of that name is followed, else the largest face. `goals`: a started
         GoalSender that talks to the head at its own rate (live heads); without it
         each goal is sent from the frame loop. `depth`: the depth camera, used when
-        settings.depth is on."""
+        settings.depth is on; `on_lost(name)` is told when the followed person's body
+        is lost (with depth only: without, a face lost for a while is searched for)."""
         self.head = head
         self.geometry = geometry
         self.detector = detector
@@ -95,6 +101,7 @@ class FollowFace:
         self.settings = settings = settings or FollowSettings()
         self.on_step = on_step
         self.goals = goals
+        self.on_lost = on_lost
         self.tracker = tracker or MultiTracker(
             settings.tracker,
             {"q": (settings.q_position, settings.q_velocity), "r": settings.r},
@@ -106,6 +113,7 @@ class FollowFace:
         if depth is not None and settings.depth:
             self.bodies = BodyCheck(depth, geometry, settings.depth_every, settings.background_scan)
             self.tracker.may_follow = self.bodies.may_follow
+            self.tracker.name_carried = self.bodies.name_on
         self.controller = HeadController(geometry, head.limits)
         self.scan = SearchScan(head.limits, hold_s=settings.scan_hold_s)
         self._scanning = False
@@ -141,12 +149,18 @@ class FollowFace:
         if self.bodies is not None:
             self.bodies.frame(self._count, pose)
         track = self.tracker.step(frame.t, detections, frame.image)
+        body = self._follow_body(track)
         goal = None
         if track is not None:
             self._scanning = False
             if track.detected:
-                self._remember(frame.t, pose, track)
+                self._remember(frame.t, pose, track.box.center, track.velocity[0])
             goal = self.controller.goal(track.box.center, pose, track.velocity)
+        elif body is not None:
+            # the face is turned away or hidden: keep pointing at the person's head
+            self._scanning = False
+            self._remember(frame.t, pose, body.center, 0.0)
+            goal = self.controller.goal(body.center, pose)
         elif frame.t - self._last_seen_t >= self.settings.scan_after_s:
             if not self._scanning:
                 self.scan.start(frame.t, self._last_seen_pose, self._last_direction)
@@ -168,7 +182,21 @@ class FollowFace:
             self._scanning,
             tuple(self.tracker.tracks_),
             tuple(self.tracker.names_.items()),
+            self.bodies.person_id if self.bodies is not None else None,
+            body,
         )
+
+    def _follow_body(self, track: Track | None) -> Box | None:
+        """With depth: tie the followed face to its person, say when that person is lost,
+        and give their head region while no face is followed (else None)."""
+        if self.bodies is None:
+            return None
+        name = self.tracker.names_.get(track.track_id) if track is not None else None
+        self.bodies.follow(track, name)
+        lost = self.bodies.lost()
+        if lost is not None and self.on_lost is not None:
+            self.on_lost(lost.name)
+        return self.bodies.held_head() if track is None else None
 
     def _compensate_turn(self, pose: HeadPose) -> None:
         """The head's own turn moves the face in the image; shift the prediction to match."""
@@ -184,7 +212,13 @@ class FollowFace:
         """Regions around every predicted face each frame; the whole (reduced) frame every
         k-th frame, so new faces are found without a full scan making the camera wait."""
         gray = cv2.cvtColor(frame.image, cv2.COLOR_BGR2GRAY)
-        regions = self.tracker.search_regions(self.settings.search_grow)
+        grow = self.settings.search_grow
+        regions = self.tracker.search_regions(grow)
+        if self.bodies is not None:
+            # with depth, faces are looked for in the head regions of people, too (those
+            # no tracked face's region covers already)
+            heads = [head.scaled(grow) for head in self.bodies.head_regions()]
+            regions += [h for h in heads if not any(r.contains(*h.center) for r in regions)]
         periodic = self._count % self.settings.full_scan_every == 0
         if not regions and not self.settings.background_scan:
             return self.detector.detect(gray)  # nothing followed: nothing else to do
@@ -216,10 +250,12 @@ class FollowFace:
             self._scan = self._pool.submit(self._scanner.detect, gray)
         return new
 
-    def _remember(self, t: float, pose: HeadPose, track: Track) -> None:
-        """Where the face was last seen, in head angles, so the scan starts there."""
-        u, v = track.box.center
-        left, up = self.geometry.angles_of(u, v)
+    def _remember(
+        self, t: float, pose: HeadPose, centre: tuple[float, float], du_dt: float
+    ) -> None:
+        """Where the face (or the followed head) was last seen, in head angles, and which
+        way it moved in the image, so the scan starts there."""
+        left, up = self.geometry.angles_of(*centre)
         self._last_seen_t = t
         self._last_seen_pose = HeadPose(pose.pan + left, pose.tilt + up)
-        self._last_direction = 1.0 if track.velocity[0] <= 0 else -1.0
+        self._last_direction = 1.0 if du_dt <= 0 else -1.0

@@ -43,6 +43,8 @@ SENTENCES = MappingProxyType(
             "how_are_you": "I am fine, thank you.",
             "follow": "OK, I will follow you.",
             "follow_named": "OK, I will follow {name}.",
+            "lost_you": "I have lost you.",
+            "lost_named": "I have lost {name}.",
             "stopped": "OK, I stopped.",
             "idle": "I am not doing anything.",
             "look": "Looking {direction}.",
@@ -81,6 +83,8 @@ SENTENCES = MappingProxyType(
             "how_are_you": "Mir geht es gut, danke.",
             "follow": "OK, ich folge dir.",
             "follow_named": "OK, ich folge {name}.",
+            "lost_you": "Ich habe dich verloren.",
+            "lost_named": "Ich habe {name} verloren.",
             "stopped": "OK, ich habe aufgehört.",
             "idle": "Ich mache gerade nichts.",
             "look": "Ich schaue nach {direction}.",
@@ -226,6 +230,11 @@ def confirmation_reply(
     if name in CONFIRM_ALSO:
         return reply_for(intent, True, language, last_reply)  # stop: no longer waiting
     return say(language, "say_yes_or_no"), "confirm"
+
+
+def lost_sentence(language: str, name: str | None) -> str:
+    """What Eva says when the person it followed is gone (named when it knew them)."""
+    return say(language, "lost_named", name=name) if name else say(language, "lost_you")
 
 
 def failure_reply(error: Exception | None, language: str = "en") -> str:

@@ -2,65 +2,31 @@
 the person when they come; without depth (or with depth that is no use) it is as before."""
 
 import pytest
+from sim_follow import FPS, follow_in
+from sim_follow import on as on_face
 
 from app.config import load_config, set_value
 from app.devices import build
 from app.schedule import CommandSchedule
 from app.session import SimulatedSession
-from geometry import Pinhole
-from hardware.frame_feed import FrameFeed
 from hardware.protocols import HeadPose
-from hardware.sim import POSTER_NAME, POSTER_PLACE, SimulatedCamera, SimulatedHead, poster_scenario
-from hardware.sim.depth import SimulatedDepthCamera
-from perception.face_detector import FaceDetector
+from hardware.sim import POSTER_NAME, POSTER_PLACE, poster_scenario
 from speech.command_file import read_commands
 from speech.commands import english
-from states.follow_face import FollowFace, FollowSettings
 
-FPS = 30.0
 SECONDS = 12.0  # the person walks in from azimuth -30 at t = 3 s and past the poster
 
 
 def follow_from_the_poster(seed: int, depth: bool, max_range_m: float | None = None):
     """Each frame's (followed track, camera truths), the head first facing only the poster."""
-    world = poster_scenario(seed)
-    world.head = SimulatedHead(start=HeadPose(POSTER_PLACE.azimuth, POSTER_PLACE.elevation))
-    camera = SimulatedCamera(world)
-    camera.open()
-    head = world.head
-    head.open()
-    head.set_torque(True)
-    ranged = {} if max_range_m is None else {"max_range_m": max_range_m}
-    sensor = SimulatedDepthCamera(
-        None, head.position, now=lambda: world.t, world=world, seed=seed, **ranged
-    )
-    sensor.open()
-    follow = FollowFace(
-        head,
-        Pinhole.from_fov(camera.width, camera.height, camera.fov_deg),
-        FaceDetector(),
-        FrameFeed().subscribe(),
-        FollowSettings(depth=depth),
-        depth=sensor,
-    )
-    frames = []
-    for _ in range(int(SECONDS * FPS)):
-        world.step(1.0 / FPS)
-        truths = {t.name: t for t in camera.truth()}
-        frames.append((follow.step(camera.read()).track, truths))
-    return frames
+    start = HeadPose(POSTER_PLACE.azimuth, POSTER_PLACE.elevation)
+    frames = follow_in(poster_scenario(seed), SECONDS, depth, start, max_range_m)
+    return [(step.track, truths) for step, truths in frames]
 
 
 def on(track, truths, name: str) -> bool:
     """The followed box's centre lies on this face (its box), nearer it than any other."""
-    if track is None or not truths[name].in_view:
-        return False
-    cx, cy = track.box.center
-    x1, y1, x2, y2 = truths[name].box
-    if not (x1 <= cx <= x2 and y1 <= cy <= y2):
-        return False
-    near = {n: _distance((cx, cy), t.center) for n, t in truths.items() if t.in_view}
-    return min(near, key=near.get) == name
+    return track is not None and on_face(track.box.center, truths, name)
 
 
 def person_of(truths) -> str:
@@ -126,7 +92,3 @@ def test_a_session_with_follow_depth_on_never_follows_the_poster_it_follows_with
     assert on_poster > 3.0 * FPS
     frames, on_poster = poster_session(3, depth=True)
     assert frames > 0 and on_poster == 0
-
-
-def _distance(a: tuple[float, float], b: tuple[float, float]) -> float:
-    return ((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5
