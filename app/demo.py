@@ -77,8 +77,28 @@ def spoken_summary(heard: list[dict]) -> str:
     return text + "".join(f"\ndemo:   said {h['said']!r}, heard {h['heard']!r}" for h in wrong)
 
 
+def people_summary(people: dict) -> str:
+    """Whether the head followed the poster, and how long it kept each turned person."""
+    frames = people.get("poster_frames", 0)
+    text = (
+        "the head never followed the poster"
+        if not frames
+        else (f"the head followed the poster on {frames} frames")
+    )
+    for turn in people.get("turns", []):
+        text += (
+            f"; {turn['person']} turned away for {turn['turned_s']} s at {turn['at_s']} s and "
+            f"was kept {turn['kept_s']} s"
+            + (", followed again after" if turn["same_person_after"] else ", then lost")
+        )
+    return text
+
+
 def run_demo(config: Config, options: RunOptions, spoken: bool = True) -> int:
-    set_value(config, "sim.scenario", "walk")
+    # The demo's world: the head starts facing a poster, the person turns round once; the
+    # depth camera's people keep the head off the poster and on the turned person.
+    set_value(config, "sim.scenario", "demo")
+    set_value(config, "follow.depth", True)
     if config.speaker.kind == "auto":
         set_value(config, "speaker.kind", "transcript")
     options.simulated = True
@@ -102,7 +122,8 @@ def run_demo(config: Config, options: RunOptions, spoken: bool = True) -> int:
         f"demo: {' -> '.join(report['states'])}\n"
         f"demo: face centred in {centred} of the following frames "
         f"in reach, reacquired: {follow.get('reacquired')}, stop took {report['preempt_ms']} ms, "
-        f"{report.get('sim_s')} s simulated in {report['wall_s']} s",
+        f"{report.get('sim_s')} s simulated in {report['wall_s']} s\n"
+        f"demo: {people_summary(report.get('people', {}))}",
         file=sys.stderr,
     )
     if isinstance(schedule, SpokenScript):

@@ -59,6 +59,20 @@ def test_demo_exits_cleanly_with_the_scripted_states(demo_run):
     assert "Eva: This is a mug" in result.stdout  # the object in front of the head
 
 
+def test_demo_never_follows_the_poster_and_keeps_the_turned_person(demo_run):
+    """The head starts facing only a poster; the person turns round for 3 s while followed."""
+    result, out = demo_run
+    report = json.loads((out / "r.json").read_text())
+    people = report["people"]
+    assert people["poster_frames"] == 0
+    (turn,) = people["turns"]
+    assert turn["turned_s"] == pytest.approx(3.0, abs=0.05)
+    assert turn["kept_s"] >= 0.9 * turn["turned_s"] and turn["same_person_after"]
+    assert "the head never followed the poster" in result.stderr
+    # out of the head's reach and the depth camera's view, the person is gone, and Eva says so
+    assert report["transcript"].count("I have lost you.") == 1
+
+
 def test_demo_follows_the_person_and_finds_them_again(demo_run):
     _, out = demo_run
     follow = json.loads((out / "r.json").read_text())["follow"]
