@@ -3,10 +3,12 @@ depth frame that is no use is refused with a reason, and following falls back to
 
 import logging
 
+import numpy as np
 import pytest
 
 from geometry import Pinhole
-from hardware.protocols import HeadPose
+from hardware.depth_protocol import DepthFrame
+from hardware.protocols import DeviceError, HeadPose
 from hardware.sim import SimulatedCamera, SimulatedHead
 from hardware.sim.bodies import Room
 from hardware.sim.depth import SimulatedDepthCamera
@@ -105,3 +107,54 @@ def test_a_face_with_no_body_may_not_be_followed_through_the_check():
 
 def _inside(point: tuple[float, float], box: Box) -> bool:
     return box.x1 <= point[0] <= box.x2 and box.y1 <= point[1] <= box.y2
+
+
+class GoesBad:
+    """The simulated depth camera until `good` reads are done; then `bad`: a crafted grid of
+    points, or an error the device raises (unplugged)."""
+
+    name = "depth camera"
+
+    def __init__(self, depth, good: int, bad):
+        self.depth, self.good, self.bad, self.reads = depth, good, bad, 0
+
+    def read(self) -> DepthFrame:
+        self.reads += 1
+        if self.reads <= self.good:
+            return self.depth.read()
+        if isinstance(self.bad, Exception):
+            raise self.bad
+        return DepthFrame(0.0, self.bad)
+
+
+@pytest.mark.parametrize(
+    ("bad", "reason"),
+    [
+        (np.zeros((480, 640, 3), np.float32), "no measured points"),
+        (np.full((480, 640, 3), np.nan, np.float32), "no measured points"),
+        (np.zeros((480, 640), np.float32), "grid of H x W x 3 points"),
+        (DeviceError("depth camera", "unplugged", "plug it in"), "unplugged"),
+    ],
+    ids=["zeros", "nan", "not-a-grid", "unplugged"],
+)
+def test_depth_that_goes_bad_while_a_person_is_followed_falls_back_to_colour(bad, reason, caplog):
+    pose = HeadPose(16.0, 5.0)
+    faces, depth = scene((20.0, 2.0, 1.6), (8.0, 10.0, 2.5), pose)
+    check = BodyCheck(GoesBad(depth, 4, bad), COLOUR, every=1)
+    person, poster = (
+        Track(Box(*faces[n].box), (0.0, 0.0), 0.0, 0.0, 3, True) for n in ("Astronaut", "poster")
+    )
+    for count in range(4):
+        check.frame(count, pose)
+        check.follow(person, "Anna")
+    assert check.person_id is not None and check.held_head() is not None
+    assert not check.may_follow(poster)
+    with caplog.at_level(logging.WARNING):
+        for count in range(4, 12):
+            check.frame(count, pose)
+            check.follow(person, "Anna")  # the face is still followed on colour
+            assert check.may_follow(poster)  # colour alone: as without depth
+    assert caplog.text.count("following on colour alone") == 1 and reason in caplog.text
+    # the body is let go once its track has faded, and no loss is reported: the face is
+    # still followed
+    assert check.person_id is None and check.held_head() is None and check.lost() is None

@@ -46,6 +46,11 @@ def register(cli: Commands) -> None:
         action="store_true",
         help="run again with the ROS 2 interface publishing, and another process receiving",
     )
+    pipeline.add_argument(
+        "--depth",
+        action="store_true",
+        help="run again with follow.depth on: the depth camera's people every 6th frame",
+    )
     add_common(pipeline)
     pipeline.set_defaults(handler=_bench_pipeline)
 
@@ -95,8 +100,10 @@ def _bench_pipeline(args: argparse.Namespace) -> int:
 
         require_dds()  # before the first run: without cyclonedds, say so at once
     figures = measure_pipeline(seconds=args.seconds)
-    if load is not None or args.ros:
+    if load is not None or args.ros or args.depth:
         figures = {"alone": figures}
+    if args.depth:
+        figures["with_depth"] = measure_pipeline(args.seconds, depth=True)
     if load is not None:
         figures["with_speech"] = measure_pipeline(args.seconds, alongside=load)
     if args.ros:
