@@ -105,3 +105,32 @@ def test_a_folder_that_is_no_recording(tmp_path):
         read_recording(tmp_path)
     result = run_eva("replay", str(tmp_path))
     assert result.returncode == 2 and "session.json is missing" in result.stderr
+
+
+def test_a_session_followed_with_depth_replays_to_the_same_people(tmp_path):
+    """follow.depth's depth frames are recorded and replayed in the order they were read:
+    the turned person is kept again, the same way."""
+    (tmp_path / "c.txt").write_text("0.5 follow me\n16 goodbye\n")
+    (tmp_path / "eva.toml").write_text(
+        '[speaker]\nkind = "transcript"\n[sim]\nscenario = "turn"\n[follow]\ndepth = true\n'
+    )
+    result = run_eva(
+        "run",
+        "--sim",
+        "--config",
+        str(tmp_path / "eva.toml"),
+        "--commands",
+        str(tmp_path / "c.txt"),
+        "--record",
+        str(tmp_path / "session"),
+        "--report",
+        str(tmp_path / "live.json"),
+    )
+    assert result.returncode == 0, result.stderr
+    live = json.loads((tmp_path / "live.json").read_text())
+    (turn,) = live["people"]["turns"]
+    assert turn["kept_s"] >= 0.9 * turn["turned_s"] and turn["same_person_after"]
+    assert read_recording(tmp_path / "session").depth_times  # the depth frames were kept
+    session = replay(tmp_path / "session")
+    again = make_report(session, session.chart, 0.0)
+    assert again["people"] == live["people"] and again["follow"] == live["follow"]
