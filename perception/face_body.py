@@ -22,7 +22,7 @@ import numpy as np
 
 from geometry import Pinhole
 from perception.geometry import Box
-from perception.people_depth import PeopleSettings, Person, detect_people
+from perception.people_depth import GroundPrior, PeopleSettings, Person, detect_people
 from perception.pointcloud import Cloud, CloudError
 
 
@@ -57,11 +57,12 @@ class FaceBody:
         self.regions_: tuple[HeadRegion, ...] = ()  # one per person of people_
         self._u = self._v = self._z = np.empty(0, np.float32)
 
-    def update(self, points: np.ndarray) -> None:
+    def update(self, points: np.ndarray, prior: GroundPrior | None = None) -> None:
         """Take a depth frame (H x W x 3 camera-frame points in metres, NaN where nothing
-        was measured). CloudError, naming what is wrong, for a frame that is not such a
-        grid or has no measured point; the regions of the last good frame are then
-        dropped, so nothing stale is trusted.
+        was measured), the floor expected where `prior` says (from the head's pose).
+        CloudError, naming what is wrong, for a frame that is not such a grid or has no
+        measured point; the regions of the last good frame are then dropped, so nothing
+        stale is trusted.
 
         People are found by depth alone (people_depth's rule without colour): HOG wants
         the colour camera's view of the body, which the depth frame's own colours are not
@@ -75,7 +76,7 @@ class FaceBody:
             )
         h, w = points.shape[:2]
         cloud = Cloud(points.reshape(-1, 3), None, width=w, height=h)
-        scene = detect_people(cloud, settings=self.people)  # CloudError: no measured point
+        scene = detect_people(cloud, prior, self.people)  # CloudError: no measured point
         heads = [(p, r) for p in scene.people if (r := self.region(p.head_centre))]
         self.people_ = tuple(p for p, _ in heads)
         self.regions_ = tuple(r for _, r in heads)

@@ -22,12 +22,15 @@ import logging
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 
+import numpy as np
+
 from geometry import Pinhole
 from geometry.head_frame import head_rotation
 from hardware.depth_protocol import DepthCamera
 from hardware.protocols import DeviceError, HeadPose
 from perception.face_body import FaceBody, HeadRegion
 from perception.geometry import Box
+from perception.people_depth import GroundPrior
 from perception.person_tracks import PersonTracks
 from perception.pointcloud import CloudError
 from perception.tracker import Track
@@ -167,10 +170,16 @@ class BodyCheck:
     def _measure(self, pose: HeadPose) -> _Measured:
         fusion = FaceBody(self.geometry)
         try:
-            fusion.update(self.depth.read().points)
+            fusion.update(self.depth.read().points, self._prior(pose))
         except (DeviceError, CloudError) as err:
             return pose, None, err
         return pose, fusion, None
+
+    def _prior(self, pose: HeadPose) -> GroundPrior:
+        """The floor's normal where the head's pose puts it: the world's up in the sensor's
+        frame (a head tilted 30 degrees down sees the floor tilted 30 degrees)."""
+        up = head_rotation(pose.pan, pose.tilt) @ np.array([0.0, 0.0, 1.0])
+        return GroundPrior(normal=tuple(float(c) for c in up))
 
     def _hold(self, measured: _Measured) -> None:
         self._held = measured
