@@ -53,6 +53,7 @@ Everything is in the sensor frame (x right, y down, z forward, metres).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -199,15 +200,17 @@ def detect_people(
             f"{len(cloud)} points in a row"
         )
     s = settings.stride
-    grid = np.arange(len(cloud)).reshape(cloud.height, cloud.width)[::s, ::s].ravel()
-    points = cloud.points[grid]
+    rows, cols = np.arange(0, cloud.height, s), np.arange(0, cloud.width, s)
+    grid = (rows[:, None] * cloud.width + cols).ravel()  # every stride-th pixel's index
+    points = _rows(cloud.points, grid)
     valid = points[:, 2] > 0
     for axis in points.T:  # column by column: ten times faster than all(axis=1)
         valid &= np.isfinite(axis)
-    if valid.sum() < 3:
+    pixel = np.flatnonzero(valid)  # on the strided grid, rows x cols
+    if len(pixel) < 3:
         raise CloudError("the depth frame has no measured points (all zero or NaN)")
-    index = grid[valid]
-    points = points[valid].astype(np.float64)
+    index = grid[pixel]
+    points = _rows(points, pixel).astype(np.float64)
     ground = _ground(points, prior, settings)
     height = ground.plane.height(points)
     above = np.flatnonzero(
@@ -215,17 +218,18 @@ def detect_people(
         & (height < settings.max_height_m)
         & (points[:, 2] < settings.max_range_m)
     )
-    cell = np.stack([index // cloud.width // s, index % cloud.width // s], axis=1)
-    grid_shape = ((cloud.height + s - 1) // s, (cloud.width + s - 1) // s)
-    above = above[~_on_walls(points[above], cell[above], grid_shape, ground.plane, settings)]
+    grid_shape = (len(rows), len(cols))
+    walls = _on_walls(_rows(points, above), pixel[above], grid_shape, ground.plane, settings)
+    above = above[~walls]
     image = None if cloud.colors is None else _gray(cloud)
     people, rejected = [], []
     if len(above) >= settings.min_voxels:
-        for members in _pieces(points[above], height[above], ground.plane, settings):
+        for members in _pieces(_rows(points, above), height[above], ground.plane, settings):
+            at = above[members]
             found = _candidate(
-                points[above[members]],
-                height[above[members]],
-                index[above[members]],
+                _rows(points, at),
+                height[at],
+                index[at],
                 cloud.width,
                 ground.plane,
                 image,
@@ -235,6 +239,14 @@ def detect_people(
                 (people if _confirmed(found, settings) else rejected).append(found)
     people.sort(key=lambda p: p.centroid[2])
     return PeopleScene(ground, tuple(people), tuple(rejected))
+
+
+def _rows(array: np.ndarray, which: np.ndarray) -> np.ndarray:
+    """The rows of `array` at the indices, or under the mask, `which`: np.take and
+    np.compress copy the rows of an N x 3 array several times faster than indexing does."""
+    if which.dtype == bool:
+        return np.compress(which, array, axis=0)
+    return np.take(array, which, axis=0)
 
 
 def _floor_cut(z: np.ndarray, settings: PeopleSettings) -> np.ndarray:
@@ -248,9 +260,9 @@ def _ground(points: np.ndarray, prior: GroundPrior, settings: PeopleSettings) ->
     up /= np.linalg.norm(up)
     rise = points @ up  # height along the expected up, up to a constant
     if prior.height_m is not None:
-        candidates = points[np.abs(rise + prior.height_m) < prior.height_tolerance_m]
+        candidates = _rows(points, np.abs(rise + prior.height_m) < prior.height_tolerance_m)
     else:
-        candidates = points[rise <= np.quantile(rise, settings.lowest_share)]
+        candidates = _rows(points, rise <= np.quantile(rise, settings.lowest_share))
     fit = _ransac(settings)
     if len(candidates) >= 3:
         try:
@@ -288,7 +300,7 @@ def _thinned(points: np.ndarray, most: int = 2000) -> np.ndarray:
 
 def _on_walls(
     points: np.ndarray,
-    cell: np.ndarray,
+    pixel: np.ndarray,
     grid_shape: tuple[int, int],
     ground: Plane,
     settings: PeopleSettings,
@@ -296,7 +308,8 @@ def _on_walls(
     """Mask of the points on walls: up to `walls` vertical planes facing the sensor, each
     holding `min_wall_share` of the points, of which only the image regions wider than any
     person (`max_width_m`) are wall (a plane also cuts through a person standing across
-    it; that cut is a region of its own, a person wide at most).
+    it; that cut is a region of its own, a person wide at most). `pixel` is each point's
+    flat index in the strided grid, `grid_shape` (rows, columns).
 
     Without this a person near a wall joins it through the floor's noise at its foot, and
     the wall's flat top falls into person-sized pieces at the height maxima.
@@ -309,30 +322,27 @@ def _on_walls(
     facing /= np.linalg.norm(facing)
     across = _across(ground)
     fit = _ransac(settings)
+    band = np.maximum(settings.ground_band_m, settings.noise_sigmas * depth_sigma(points[:, 2]))
     wall = np.zeros(len(points), bool)
     for _ in range(settings.walls):
         rest = np.flatnonzero(~wall)
         if len(rest) < max(settings.min_voxels, settings.min_wall_share * len(points)):
             break
+        left = _rows(points, rest)
         try:
-            plane, _ = fit_plane(
-                _thinned(points[rest]), fit, prior=(tuple(facing), settings.wall_tilt_deg)
-            )
+            plane, _ = fit_plane(_thinned(left), fit, prior=(tuple(facing), settings.wall_tilt_deg))
         except CloudError:
             break
         if abs(np.dot(plane.normal, up)) > np.sin(np.radians(10)):
             break  # not vertical: a table top, a slope
-        band = np.maximum(
-            settings.ground_band_m, settings.noise_sigmas * depth_sigma(points[rest, 2])
-        )
-        inliers = rest[np.abs(plane.height(points[rest])) < band]
+        inliers = rest[np.abs(plane.height(left)) < band[rest]]
         if len(inliers) < settings.min_wall_share * len(points):
             break
         image = np.zeros(grid_shape, np.uint8)
-        image[cell[inliers, 0], cell[inliers, 1]] = 1
+        np.put(image, pixel[inliers], 1)
         _, region = cv2.connectedComponents(image, connectivity=8)
-        region_of = region[cell[inliers, 0], cell[inliers, 1]]
-        flat = points[inliers] @ across
+        region_of = np.take(region, pixel[inliers])
+        flat = _rows(points, inliers) @ across
         wide = np.zeros(region_of.max() + 1, bool)
         for axis in flat.T:  # ufunc.at is fast on one dimension only
             low, high = np.full(len(wide), np.inf), np.full(len(wide), -np.inf)
@@ -368,17 +378,20 @@ def _pieces(
     )
     points_of, point_starts = _by_label(of_point, n)
     voxels_of, voxel_starts = _by_label(cluster, n)
+    piece = np.zeros(len(centres), np.int64)  # each voxel's piece within its cluster
     pieces = []
     for c in np.flatnonzero(big):
         members = points_of[point_starts[c] : point_starts[c + 1]]
-        cells = voxels_of[voxel_starts[c] : voxel_starts[c + 1]]  # ascending: a stable sort
-        if np.ptp(flat[cells], axis=0).max() < settings.head_separation_m:
+        cells = voxels_of[voxel_starts[c] : voxel_starts[c + 1]]
+        footprint = _rows(flat, cells)
+        if _by_column(np.ptp, footprint).max() < settings.head_separation_m:
             pieces.append(members)  # too narrow for two people side by side
             continue
-        part = _split_at_heads(flat[cells], top[cells], settings)
+        part = _split_at_heads(footprint, top[cells], settings)
         if part.max() > 0:
             part = _join_at_waist(part, cells, pairs, top, settings)
-        piece_of_point = part[np.searchsorted(cells, voxels.of_point[members])]
+        piece[cells] = part
+        piece_of_point = piece[voxels.of_point[members]]
         pieces += [members[piece_of_point == k] for k in np.unique(part)]
     return pieces
 
@@ -406,7 +419,7 @@ def _split_at_heads(flat: np.ndarray, top: np.ndarray, settings: PeopleSettings)
         return np.zeros(len(flat), dtype=np.int64)
     centre = (heads + 0.5) * cell
     local = ij * cell + cell / 2
-    nearest = np.argmin(((local[:, None, :] - centre[None]) ** 2).sum(axis=2), axis=1)
+    nearest = np.argmin(_distance2(local, centre), axis=1)
     low = np.full(len(heads), np.inf)
     np.minimum.at(low, nearest, top)  # a piece's lowest voxel top
     # a voxel's top is its highest point, so a leg's voxels sit within a voxel of the floor
@@ -414,20 +427,30 @@ def _split_at_heads(flat: np.ndarray, top: np.ndarray, settings: PeopleSettings)
     if standing.sum() < 2:
         return np.zeros(len(flat), dtype=np.int64)
     stands = np.flatnonzero(standing)
-    owner = stands[
-        np.argmin(((centre[:, None, :] - centre[None, stands]) ** 2).sum(axis=2), axis=1)
-    ]
+    owner = stands[np.argmin(_distance2(centre, centre[stands]), axis=1)]
     return owner[nearest]
+
+
+def _distance2(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared distances between the rows of `a` (N x 2) and those of `b` (M x 2), N x M:
+    written out, since numpy sums over a last axis of two some ten times slower."""
+    return (a[:, 0, None] - b[:, 0]) ** 2 + (a[:, 1, None] - b[:, 1]) ** 2
 
 
 def _height_map(flat: np.ndarray, height: np.ndarray, cell: float) -> tuple[np.ndarray, np.ndarray]:
     """Each point's cell on a `cell` grid over the ground (from the lowest corner), and the
     grid of the highest point in each cell (-inf where none)."""
-    ij = np.floor((flat - flat.min(axis=0)) / cell).astype(np.int64)
-    grid = np.full(ij.max(axis=0) + 1, -np.inf)
+    ij = np.floor((flat - _by_column(np.min, flat)) / cell).astype(np.int64)
+    grid = np.full(_by_column(np.max, ij) + 1, -np.inf)
     # on the flat index: ufunc.at is fast on one dimension only
     np.maximum.at(grid.ravel(), np.ravel_multi_index(ij.T, grid.shape), height)
     return ij, grid
+
+
+def _by_column(reduce: Callable[[np.ndarray], object], array: np.ndarray) -> np.ndarray:
+    """`reduce` (np.min, np.max, np.ptp, np.count_nonzero) of each column of an N x k array:
+    numpy reduces along axis 0 row by row, some twenty times slower for a few columns."""
+    return np.array([reduce(column) for column in array.T])
 
 
 def _join_at_waist(
@@ -517,7 +540,7 @@ def _candidate(
         tuple(float(x) for x in centroid),
         crown,
         box,
-        tuple(float(x) for x in points[head].mean(axis=0)),
+        tuple(float(x) for x in _rows(points, head).mean(axis=0)),
         head_box,
         confidence,
         score,
@@ -550,11 +573,11 @@ def _head(
     tops = grid[peaks[:, 0], peaks[:, 1]]
     near = tops >= height.max() - 2 * settings.head_m
     peaks, tops = peaks[near], tops[near]
-    centres = (peaks + 0.5) * cell + flat.min(axis=0)
+    centres = (peaks + 0.5) * cell + _by_column(np.min, flat)
     # points x peaks: within head_m across and 2 head_m down of each peak
-    across = (flat[:, 0, None] - centres[:, 0]) ** 2 + (flat[:, 1, None] - centres[:, 1]) ** 2
+    across = _distance2(flat, centres)
     unders = (across < settings.head_m**2) & (height[:, None] >= tops - 2 * settings.head_m)
-    counts = unders.sum(axis=0)
+    counts = _by_column(np.count_nonzero, unders)
     best = int(np.argmax(np.where(counts >= counts.max() / 2, tops, -np.inf)))
     crown = float(np.quantile(height[unders[:, best]], 0.99))
     return crown, unders[:, best] & (height >= crown - settings.head_m)
