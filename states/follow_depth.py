@@ -51,8 +51,9 @@ class Lost:
 
 class BodyCheck:
     """`may_follow(track)`: the tracked face is on a person (MultiTracker's hook);
-    `follow(track, name)` ties the followed face to its person; `held_head()` is where
-    that person's head is while no face is followed."""
+    `follow(track, tracks, names)` ties the followed face to its person and names the
+    people under named faces; `held_head()` is where the followed person's head is while
+    no face is followed."""
 
     def __init__(
         self,
@@ -106,20 +107,31 @@ class BodyCheck:
         person = self._person_under(track.box)
         return person is not None and self.person_id in (None, person)
 
-    def follow(self, track: Track | None, name: str | None) -> None:
-        """The face followed on this frame (and its name): the person under it is the one
-        followed from now on, and carries the name. While a face is followed, a person
-        track that ended is no loss to report (a new one forms under the face)."""
+    def follow(
+        self,
+        track: Track | None,
+        tracks: tuple[Track, ...] = (),
+        names: dict[int, str] | None = None,
+    ) -> None:
+        """This frame's followed face (None: none), every tracked face and the names given
+        them: the person under the followed face is the one followed from now on, and each
+        person under a named face carries that name (Starke's fusion: a face its body, a
+        body its face). While a face is followed, a person track that ended is no loss to
+        report (a new one forms under the face)."""
+        names = names or {}
         if track is not None:
             self._lost = None
+        for face in tracks:
+            name = names.get(face.track_id)
+            if name is not None and face.detected:
+                person = self._person_under(face.box)
+                if person in self._true:  # a tentative track may still be a passing false one
+                    self._names[person] = name
         if track is None or not track.detected:
             return
         person = self._person_under(track.box)
-        if person not in self._true:
-            return  # a tentative track may still be a passing false one
-        self.person_id = person
-        if name is not None:
-            self._names[person] = name
+        if person in self._true:
+            self.person_id = person
 
     def name_on(self, track: Track) -> str | None:
         """The name a face was given earlier on the person under this face (a face that

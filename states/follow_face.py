@@ -191,8 +191,7 @@ class FollowFace:
         and give their head region while no face is followed (else None)."""
         if self.bodies is None:
             return None
-        name = self.tracker.names_.get(track.track_id) if track is not None else None
-        self.bodies.follow(track, name)
+        self.bodies.follow(track, tuple(self.tracker.tracks_), self.tracker.names_)
         lost = self.bodies.lost()
         if lost is not None and self.on_lost is not None:
             self.on_lost(lost.name)

@@ -146,15 +146,34 @@ def test_depth_that_goes_bad_while_a_person_is_followed_falls_back_to_colour(bad
     )
     for count in range(4):
         check.frame(count, pose)
-        check.follow(person, "Anna")
+        check.follow(person, (person,), {0: "Anna"})
     assert check.person_id is not None and check.held_head() is not None
     assert not check.may_follow(poster)
     with caplog.at_level(logging.WARNING):
         for count in range(4, 12):
             check.frame(count, pose)
-            check.follow(person, "Anna")  # the face is still followed on colour
+            check.follow(person, (person,), {0: "Anna"})  # still followed on colour
             assert check.may_follow(poster)  # colour alone: as without depth
     assert caplog.text.count("following on colour alone") == 1 and reason in caplog.text
     # the body is let go once its track has faded, and no loss is reported: the face is
     # still followed
     assert check.person_id is None and check.held_head() is None and check.lost() is None
+
+
+def test_a_named_face_names_its_body_and_a_new_face_on_that_body_takes_the_name():
+    """Starke's fusion: the body under a named face carries the name, so the face that shows
+    on it after a turn is known at once; a face elsewhere is not."""
+    pose = HeadPose(16.0, 5.0)
+    faces, depth = scene((20.0, 2.0, 1.6), (8.0, 10.0, 2.5), pose)
+    check = BodyCheck(depth, COLOUR, every=1)
+    anna = Track(Box(*faces["Astronaut"].box), (0.0, 0.0), 0.0, 0.0, 3, True, track_id=4)
+    poster = Track(Box(*faces["poster"].box), (0.0, 0.0), 0.0, 0.0, 3, True, track_id=5)
+    for count in range(4):
+        check.frame(count, pose)
+        check.follow(None, (anna, poster), {4: "Anna", 5: "Poster"})
+        if count < 3:  # the person track is still tentative (k = 1.5 a depth-only frame)
+            assert check.name_on(anna) is None
+    back = Track(anna.box.shifted(2.0, 1.0), (0.0, 0.0), 0.0, 0.0, 1, True, track_id=9)
+    assert check.name_on(back) == "Anna"
+    assert check.name_on(poster) is None  # no body: no name carried
+    assert check.person_id is None  # nobody was followed, only named
