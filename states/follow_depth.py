@@ -43,9 +43,8 @@ _Measured = tuple[HeadPose, FaceBody | None, Exception | None]
 
 @dataclass(frozen=True)
 class Lost:
-    """The followed person's track ended: who it was (None: not named)."""
+    """The followed person's track ended: their name (None: not named)."""
 
-    person_id: int
     name: str | None
 
 
@@ -208,6 +207,6 @@ class BodyCheck:
             self._heads[person_id] = (at, region)
         self._heads = {i: head for i, head in self._heads.items() if i in true}
         if self.person_id is not None and self.person_id not in true:
-            self._lost = Lost(self.person_id, self._names.get(self.person_id))
+            self._lost = Lost(self._names.get(self.person_id))
             self.person_id = None
         self._names = {i: name for i, name in self._names.items() if i in true}
