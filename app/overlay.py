@@ -49,6 +49,10 @@ def annotate(
             _box(out, step.track.box, RED, 2)
             cx, cy = (int(round(c)) for c in step.track.box.center)
             cv2.drawMarker(out, (cx, cy), RED, cv2.MARKER_CROSS, 12, 2)
+        elif step.body is not None:  # follow.depth: the person's head, their face away
+            _box(out, step.body, AMBER, 2)
+            x, y = int(round(step.body.x1)), int(round(step.body.y1))
+            _text(out, "person", (max(x, 5), max(y - 8, 70)))
         if step.scanning:
             _text(out, "searching", (10, out.shape[0] - 12))
     h, w = out.shape[:2]

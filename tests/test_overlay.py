@@ -40,3 +40,20 @@ def test_the_answer_is_tinted_and_labelled_a_scans_look_only_outlined():
     assert not np.array_equal(look[250, 330], grey[250, 330])  # the look's thin outline
     label = final[200:250, 295:460]
     assert (np.all(label > 200, axis=2)).sum() > 50  # white letters above the object
+
+
+def test_a_person_followed_by_their_body_is_boxed_in_amber_and_named_person():
+    from app.overlay import AMBER, RED
+    from hardware.protocols import HeadPose
+    from perception.geometry import Box
+    from states.follow_face import FollowStep
+
+    grey = np.full((480, 640, 3), 100, np.uint8)
+    body = Box(280.0, 200.0, 360.0, 280.0)
+    step = FollowStep(0, 0.0, HeadPose(0, 0), (), None, None, False, person_id=3, body=body)
+    out = annotate(grey, "follow_face", "", 1.0, step)
+    assert np.abs(out[200, 320].astype(int) - AMBER).max() < 40  # the box's top edge
+    assert np.abs(out[240, 280].astype(int) - AMBER).max() < 40  # its left edge
+    assert np.array_equal(out[225, 300], grey[225, 300])  # no face box, no cross inside
+    assert not np.any(np.all(out == RED, axis=2))
+    assert (np.all(out[160:200, 280:380] > 200, axis=2)).sum() > 30  # "person" above it
