@@ -7,8 +7,10 @@ c = -1.5, c' = -3.0); this is our reading of how they act, parallel to their fac
 - each frame's people are matched to the tracks one to one by the Hungarian method on the
   distance between their head centres, within `gate_m` (in the head's world frame when
   the frame's rotation is given: a head that turns moves everyone in the sensor's frame).
-  Heads, not ground points: a person near the camera hides most of the floor, and a
-  ground plane fitted to the little left tilts and throws the ground point about;
+  Heads, not ground points: a ground point is the centroid dropped onto the fitted
+  floor, and that fit can jump from one frame to the next (in the simulated walk the
+  ground point jumped by over a metre, and one person got three track ids); the top of
+  a person is measured directly;
 - a matched track's count k rises by v when the detection was confirmed by the classifier
   (HOG) and by v' when depth alone vouched for it (no colour); it is capped at kmax;
 - a track that misses falls by c while it is true (k >= kmin: a person hidden for a few
