@@ -2,6 +2,7 @@
 
 import subprocess
 import sys
+from pathlib import Path
 
 
 def run_eva(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -12,4 +13,16 @@ def run_eva(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
         capture_output=True,
         text=True,
         timeout=timeout,
+    )
+
+
+def start_demo_dashboard(data: Path) -> subprocess.Popen:
+    """`eva demo --dashboard` on a free port with its own data directory; stderr (text) is
+    for test_dashboard.printed_url, which drains it."""
+    return subprocess.Popen(
+        [str(Path(sys.executable).with_name("eva")), "demo", "--dashboard", "--port", "0"]
+        + ["--data-dir", str(data)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
     )

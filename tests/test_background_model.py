@@ -5,15 +5,13 @@ and `eva demo --dashboard` serves its camera and chart while the model still tra
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import threading
 import time
 import urllib.request
-from pathlib import Path
 from urllib.parse import parse_qs, urlsplit
 
 import pytest
+from eva_cli import start_demo_dashboard
 from test_dashboard import printed_url
 
 from app.config import Config, set_value
@@ -114,14 +112,8 @@ def test_demo_dashboard_serves_camera_and_chart_while_the_model_still_trains(tmp
     view and the chart are served while the object model is still being trained."""
     data = tmp_path / "empty-data"
     data.mkdir()
-    eva = Path(sys.executable).with_name("eva")
     started = time.monotonic()
-    process = subprocess.Popen(
-        [str(eva), "demo", "--dashboard", "--port", "0", "--data-dir", str(data)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    process = start_demo_dashboard(data)
     try:
         url = urlsplit(printed_url(process))
         base, [token] = f"http://127.0.0.1:{url.port}", parse_qs(url.query)["token"]

@@ -21,6 +21,7 @@ from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
 import pytest
+from eva_cli import start_demo_dashboard
 from test_dashboard import Client, get, post_command, printed_url
 
 from app.dashboard import MAX_CONNECTIONS, REQUEST_TIMEOUT_S, Dashboard, DashboardError
@@ -350,12 +351,7 @@ def test_a_non_ascii_request_line_is_answered_without_a_traceback(dash, capfd, c
 def test_eva_demo_prints_a_url_with_the_token_and_only_that_url_opens_it(tmp_path):
     data = tmp_path / "data"
     data.mkdir()
-    process = subprocess.Popen(
-        [str(EVA), "demo", "--dashboard", "--port", "0", "--data-dir", str(data)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    process = start_demo_dashboard(data)
     try:
         url = printed_url(process)
         parts = urlsplit(url)
