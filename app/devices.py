@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import logging
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -35,6 +36,8 @@ from states.follow_face import FollowSettings
 from states.learn_person import LearnSettings
 from states.people import FaceSettings, People
 from states.robot import Robot
+
+log = logging.getLogger(__name__)
 
 SCENARIOS = {
     "walk": walk_scenario,
@@ -145,6 +148,12 @@ def build(
     if built.world is not None and isinstance(built.robot.depth, SimulatedDepthCamera):
         built.world.table = built.robot.depth.scene  # the colour camera sees the same table
         built.robot.depth.world = built.world  # and the depth camera the room and the people
+    if config.follow.depth and built.robot.depth is None:
+        log.warning(
+            "follow.depth is on, but objects.depth = %r gives no depth camera: "
+            "following on colour alone",
+            config.objects.depth,
+        )
     built.robot.people = People(FaceDB(faces or data), face_settings(config))
     built.robot.language = config.speech.language
     return built

@@ -92,3 +92,17 @@ def test_a_session_with_follow_depth_on_never_follows_the_poster_it_follows_with
     assert on_poster > 3.0 * FPS
     frames, on_poster = poster_session(3, depth=True)
     assert frames > 0 and on_poster == 0
+
+
+def test_follow_depth_without_a_depth_camera_says_so_and_builds(caplog):
+    config = load_config(None)
+    set_value(config, "follow.depth", True)
+    set_value(config, "objects.depth", "none")
+    with caplog.at_level("WARNING"):
+        built = build(config, simulated=True)
+    assert built.robot.depth is None
+    assert "follow.depth is on, but objects.depth = 'none' gives no depth camera" in caplog.text
+    set_value(config, "objects.depth", "sim")
+    caplog.clear()
+    build(config, simulated=True)
+    assert "follow.depth" not in caplog.text
