@@ -53,6 +53,7 @@ def test_without_depth_the_head_locks_onto_the_poster():
 def test_depth_that_measures_nothing_follows_on_colour_alone_as_without_depth():
     blind = follow_from_the_poster(2, depth=True, max_range_m=0.0)
     plain = follow_from_the_poster(2, depth=False)
+    assert any(t for t, _ in plain)  # something was followed: the lists can differ
     assert [t.box if t else None for t, _ in blind] == [t.box if t else None for t, _ in plain]
 
 
@@ -101,7 +102,7 @@ def test_follow_depth_without_a_depth_camera_says_so_and_builds(caplog):
     with caplog.at_level("WARNING"):
         built = build(config, simulated=True)
     assert built.robot.depth is None
-    assert "follow.depth is on, but objects.depth = 'none' gives no depth camera" in caplog.text
+    assert caplog.text.count("follow.depth is on, but objects.depth = 'none' gives no depth") == 1
     set_value(config, "objects.depth", "sim")
     caplog.clear()
     build(config, simulated=True)

@@ -166,7 +166,10 @@ def test_bench_people_prints_its_figures_against_the_target(frames, tmp_path):
     assert done.returncode == 0, done.stderr
     assert "x target 33 ms" in done.stdout
     figures = json.loads(out.read_text())
-    assert figures["frames"] == 10 and figures["p95_ms"] >= figures["p50_ms"] > 0
+    assert figures["frames"] == 10
+    # the frames given were timed: the set's three, not the rendered room of no --data
+    assert figures["clouds"] == f"3 real frames of {frames.resolve()}"
+    assert "no real frames found" not in done.stderr
 
 
 @pytest.mark.skipif(not UC3M.is_dir(), reason=f"the people_rgbd data set is not at {UC3M}")

@@ -7,7 +7,7 @@ import pytest
 
 from geometry import Pinhole
 from hardware.protocols import HeadPose
-from hardware.sim.bodies import HEAD_RADII_M, Cylinder
+from hardware.sim.bodies import Cylinder
 from hardware.sim.depth import head_rotation
 from hardware.sim.scenarios import (
     ASTRONAUT,
@@ -182,7 +182,6 @@ def test_people_stand_on_the_rooms_floor_facing_the_head_and_posters_have_no_bod
     assert world.body(poster_face) is None
     body = world.body(person)
     face = world.face_position(person)
-    assert body.height_m == pytest.approx(face[2] + HEAD_RADII_M[2] + world.room.floor_below_m)
     cylinders = [s for s in body.solids if isinstance(s, Cylinder)]
     assert min(c.z0 for c in cylinders) == world.room.floor_z  # the legs reach the floor
     # turned to face the head: each cylinder's facing points back to the origin

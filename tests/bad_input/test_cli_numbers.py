@@ -22,13 +22,15 @@ REFUSED = [
 
 @pytest.mark.parametrize(("argv", "option", "why"), REFUSED)
 def test_an_option_out_of_range_is_refused_naming_it(argv, option, why, capsys, tmp_path):
+    data = argv[0] != "head"  # head move takes no data directory
     with pytest.raises(SystemExit) as ended:
-        main([*argv, "--data-dir", str(tmp_path)] if argv[0] != "head" else argv)
+        main([*argv, "--data-dir", str(tmp_path)] if data else argv)
     assert ended.value.code == 2
     err = capsys.readouterr().err
     assert f"argument {option}" in err and why in err, err
     assert "Traceback" not in err
-    assert not any(tmp_path.iterdir())  # nothing was started
+    if data:
+        assert not any(tmp_path.iterdir())  # nothing was started
 
 
 def test_the_edges_of_a_range_are_accepted():

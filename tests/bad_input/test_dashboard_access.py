@@ -193,7 +193,8 @@ def test_every_answer_carries_the_security_headers(dash):
     for what, (_, headers, _) in answers.items():
         for name, value in SECURITY.items():
             assert headers[name] == value, (what, name)
-        assert headers["Content-Security-Policy"] == answers[""][1]["Content-Security-Policy"]
+        policy = headers["Content-Security-Policy"]
+        assert policy is not None and policy == answers[""][1]["Content-Security-Policy"]
     login_headers = login(dash).headers
     assert all(login_headers[name] == value for name, value in SECURITY.items())
     refused = raw(dash, b"GET / HTTP/1.1\r\nX: " + b"a" * 70000 + b"\r\n\r\n").decode("latin-1")
@@ -277,7 +278,8 @@ def test_an_https_client_is_refused_in_words(dash, caplog):
     assert "speaks http://, not https://" in dashboard_warnings(caplog)[0].getMessage()
 
 
-def test_a_client_that_sends_nothing_is_closed_and_frees_its_thread(board, caplog):
+def test_a_client_that_sends_nothing_is_closed_and_frees_its_thread(board, caplog, monkeypatch):
+    monkeypatch.setattr("app.dashboard.REQUEST_TIMEOUT_S", 1.0)  # the deadline, not 10 s
     threads = threading.active_count()
     dash = Dashboard(board, port=0).start()
     with socket.create_connection(("127.0.0.1", dash.port), timeout=REQUEST_TIMEOUT_S + 20) as s:
@@ -368,7 +370,7 @@ def test_eva_demo_prints_a_url_with_the_token_and_only_that_url_opens_it(tmp_pat
         assert get(base, jar)[0] == 200
         goodbye = {**jar, "Content-Type": "application/json"}
         assert get(base + "api/command", goodbye, b'{"text": "goodbye"}')[0] == 202
-        process.wait(60)  # the goodbye, posted with the cookie, ends the demo
+        assert process.wait(60) == 0  # the goodbye, posted with the cookie, ends the demo
     finally:
         if process.poll() is None:
             process.kill()
