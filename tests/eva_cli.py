@@ -6,13 +6,15 @@ from pathlib import Path
 
 
 def run_eva(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    """`eva ARGS...` with this interpreter; output captured as text. Five minutes allow a
-    loaded machine's first run, which also trains the built-in object model."""
+    """`eva ARGS...` with this interpreter; output captured as text, no input (a command
+    read from stdin ends at once). Five minutes allow a loaded machine's first run, which
+    also trains the built-in object model."""
     return subprocess.run(
         [sys.executable, "-m", "app.cli", *map(str, args)],
         capture_output=True,
         text=True,
         timeout=timeout,
+        stdin=subprocess.DEVNULL,
     )
 
 

@@ -1,8 +1,7 @@
 """`eva run --sim --ros` in a child process, seen from this process's own DDS participant on
 a private domain over loopback: joint states, faces and the state arrive; "follow me",
 "stop" and "goodbye" sent on /eva/command change the state; the child ends cleanly and
-its sockets stay on the loopback interface. Also: without cyclonedds, --ros says which
-extra to install."""
+its sockets stay on the loopback interface."""
 
 import json
 import os
@@ -136,48 +135,3 @@ def test_a_ros2_peer_sees_eva_and_commands_it(tmp_path):
         if process.poll() is None:
             process.kill()
             process.wait()
-
-
-def test_without_cyclonedds_ros_names_the_extra(tmp_path):
-    """A child in which `import cyclonedds` fails, as where the extra is not installed."""
-    (tmp_path / "eva.toml").write_text(CONFIG)
-    hide = (
-        "import sys; sys.modules['cyclonedds'] = None; from app.cli import main; "
-        "sys.exit(main(sys.argv[1:]))"
-    )
-    args = ["run", "--sim", "--ros", "--config", str(tmp_path / "eva.toml"), "--commands", "-"]
-    result = subprocess.run(
-        [sys.executable, "-c", hide, *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        stdin=subprocess.DEVNULL,
-    )
-    assert result.returncode == 2
-    assert "cyclonedds is not installed (pip install 'eva-robot-head[ros]')" in result.stderr
-    assert "Traceback" not in result.stderr
-
-
-@pytest.mark.parametrize(
-    ("setting", "said"),
-    [
-        (
-            '[ros]\nnamespace = "/2eva"\n',
-            "ros.namespace = '/2eva': each part must start with a letter",
-        ),
-        ("[ros]\ncamera_hz = 0\n", "ros.camera_hz = 0.0: must lie in (0, 30]"),
-    ],
-)
-def test_a_bad_ros_setting_is_named_and_eva_does_not_start(tmp_path, setting, said):
-    (tmp_path / "eva.toml").write_text('[speaker]\nkind = "transcript"\n' + setting)
-    args = ["run", "--sim", "--ros", "--config", str(tmp_path / "eva.toml"), "--commands", "-"]
-    result = subprocess.run(
-        [sys.executable, "-m", "app.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        stdin=subprocess.DEVNULL,
-    )
-    assert result.returncode == 2
-    assert said in result.stderr
-    assert "Traceback" not in result.stderr
