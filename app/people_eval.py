@@ -39,6 +39,7 @@ from app.rgbd_frames import FrameError, RgbdFrame, find_calibration, find_frames
 from geometry import Pinhole
 from perception.geometry import Box
 from perception.people_depth import PeopleSettings, Person, cloud_from_depth, detect_people
+from perception.pointcloud import CloudError
 
 MATCH_IOU = 0.3
 # frame prefixes (relative to the set's folder, as their end) whose masks are known wrong
@@ -182,7 +183,10 @@ def evaluate(
         except (FrameError, ValueError) as error:
             skipped.append(str(error))
             continue
-        results.append(score_frame(frame, cam, heights, settings, name, warm_up=not results))
+        try:
+            results.append(score_frame(frame, cam, heights, settings, name, warm_up=not results))
+        except CloudError as error:  # e.g. a depth image with nothing measured
+            skipped.append(f"{prefix}: {error}")
     if not results:
         raise FrameError(f"{folder}: none of its {len(prefixes)} frames could be scored")
     ious = [v for r in results for v in r.mask_iou]
@@ -204,19 +208,22 @@ def evaluate(
     return summary, results
 
 
-def count_errors(
-    path: str | Path, settings: PeopleSettings | None = None, skipped: list[str] | None = None
-) -> int:
-    """How many clouds of the counts CSV (`cloud,people`) get a person count other than theirs."""
-    from perception.pointcloud import CloudError, read_cloud
-
+def read_counts(path: str | Path) -> list[tuple[int, Path, int]]:
+    """The counts CSV (`cloud,people`, paths relative to it) as (line, cloud, people), checked
+    before any work: FrameError naming the file and line of what is wrong."""
     path = Path(path)
-    skipped = [] if skipped is None else skipped
-    with path.open(newline="") as file:
-        rows = list(csv.reader(file))
+    try:
+        with path.open(newline="", encoding="utf-8") as file:
+            rows = list(csv.reader(file))
+    except OSError as error:
+        raise FrameError(f"{path}: {error.strerror or error}") from None
+    except UnicodeDecodeError:
+        raise FrameError(f"{path}: is not UTF-8 text") from None
+    except csv.Error as error:
+        raise FrameError(f"{path}: {error}") from None
     if not rows or [c.strip() for c in rows[0][:2]] != ["cloud", "people"]:
         raise FrameError(f"{path}: line 1 must be the header 'cloud,people'")
-    wrong = 0
+    counts = []
     for number, row in enumerate(rows[1:], 2):
         if not row or not "".join(row).strip():
             continue
@@ -229,9 +236,25 @@ def count_errors(
                 f"{path}, line {number}: 'people' must be a whole number of 0 or more, "
                 f"got {row[1:2] or 'nothing'}"
             ) from None
+        counts.append((number, path.parent / row[0].strip(), expected))
+    return counts
+
+
+def count_errors(
+    path: str | Path,
+    counts: list[tuple[int, Path, int]],
+    settings: PeopleSettings | None = None,
+    skipped: list[str] | None = None,
+) -> int:
+    """How many clouds of the counts CSV at `path` (read_counts) get a person count other
+    than theirs; a cloud that cannot be read goes to `skipped`."""
+    from perception.pointcloud import read_cloud
+
+    skipped = [] if skipped is None else skipped
+    wrong = 0
+    for number, cloud_path, expected in counts:
         try:
-            cloud = read_cloud(path.parent / row[0].strip())
-            found = len(detect_people(cloud, settings=settings).people)
+            found = len(detect_people(read_cloud(cloud_path), settings=settings).people)
         except CloudError as error:
             skipped.append(f"{path}, line {number}: {error}")
             continue

@@ -184,3 +184,24 @@ def test_eval_people_on_the_uc3m_frames_meets_what_was_measured(tmp_path):
     assert figures["false_positives"] / figures["frames"] <= 0.05  # measured 0
     assert figures["mean_mask_iou"] >= 0.70  # measured 0.94
     assert figures["height_error_m"] <= 0.10  # measured 0.087
+
+
+def test_eval_people_leaves_out_a_frame_with_no_depth_by_name_and_scores_the_rest(
+    frames, capsys
+):
+    write_frame(frames / "images", "blind", TWO, depth=np.zeros((480, 640)))
+    assert main(["eval", "people", "--frames", str(frames)]) == 0
+    out, err = capsys.readouterr()
+    assert "blind: the depth frame has no measured points" in err
+    assert json.loads(out)["frames"] == 3  # the other three, scored
+
+
+def test_eval_people_refuses_a_counts_file_that_is_not_utf8_before_any_frame(
+    frames, tmp_path, capsys
+):
+    counts = tmp_path / "counts.csv"
+    counts.write_bytes("cloud,people\nzwei\xe4.pcd,2\n".encode("latin-1"))
+    assert main(["eval", "people", "--frames", str(frames), "--counts", str(counts)]) == 2
+    out, err = capsys.readouterr()
+    assert "counts.csv: is not UTF-8 text" in err and err.count("\n") == 1
+    assert out == ""  # refused before the frames were scored, not after

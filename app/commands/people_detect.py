@@ -149,18 +149,19 @@ def person_json(person) -> dict:
 
 def _eval(args: argparse.Namespace) -> int:
     from app.json_out import emit
-    from app.people_eval import count_errors, evaluate, plot
+    from app.people_eval import count_errors, evaluate, plot, read_counts
 
+    counts = read_counts(args.counts) if args.counts else None  # a bad file: before any work
     skipped: list[str] = []
     camera = given_camera(args, 0, 0)  # each frame's own size replaces 0 x 0
     try:
         summary, results = evaluate(args.frames, camera, skipped=skipped)
     finally:
         tell_left_out(skipped, args.frames)
-    if args.counts:
+    if counts is not None:
         left: list[str] = []
         try:
-            summary["count_errors"] = count_errors(args.counts, skipped=left)
+            summary["count_errors"] = count_errors(args.counts, counts, skipped=left)
         finally:
             tell_left_out(left, args.counts)
     if args.plot:
