@@ -207,6 +207,9 @@ class BodyCheck:
             self._heads[person_id] = (at, region)
         self._heads = {i: head for i, head in self._heads.items() if i in true}
         if self.person_id is not None and self.person_id not in true:
-            self._lost = Lost(self._names.get(self.person_id))
+            # A depth camera that failed lost sight of everyone, not the person: the body
+            # is let go (colour alone) without telling anyone they are gone.
+            if err is None:
+                self._lost = Lost(self._names.get(self.person_id))
             self.person_id = None
         self._names = {i: name for i, name in self._names.items() if i in true}

@@ -177,3 +177,23 @@ def test_a_named_face_names_its_body_and_a_new_face_on_that_body_takes_the_name(
     assert check.name_on(back) == "Anna"
     assert check.name_on(poster) is None  # no body: no name carried
     assert check.person_id is None  # nobody was followed, only named
+
+
+def test_depth_that_fails_while_the_face_is_away_lets_the_body_go_without_a_false_loss():
+    """Anna's face is turned away (no face followed) when the depth camera is unplugged:
+    Eva has not lost Anna, it has lost its depth camera, and the log says so."""
+    pose = HeadPose(16.0, 5.0)
+    faces, depth = scene((20.0, 2.0, 1.6), (8.0, 10.0, 2.5), pose)
+    unplugged = DeviceError("depth camera", "unplugged", "plug it in")
+    check = BodyCheck(GoesBad(depth, 4, unplugged), COLOUR, every=1)
+    anna = Track(Box(*faces["Astronaut"].box), (0.0, 0.0), 0.0, 0.0, 3, True)
+    for count in range(4):
+        check.frame(count, pose)
+        check.follow(anna, (anna,), {0: "Anna"})
+    assert check.person_id is not None
+    for count in range(4, 12):
+        check.frame(count, pose)
+        check.follow(None)  # her face is away
+        assert check.lost() is None
+    assert check.person_id is None and check.held_head() is None
+
