@@ -81,7 +81,8 @@ class MultiTracker:
 
     @property
     def names_(self) -> dict[int, str]:
-        """The tracks the recogniser has named so far: track id -> name."""
+        """The tracks named so far, by the recogniser or by the body they are on (the
+        name_carried hook): track id -> name."""
         return {i: name for i, name in self._names.items() if name is not None}
 
     def reset(self) -> None:
@@ -173,7 +174,9 @@ class MultiTracker:
                 and (i == self.target_id or self._may_follow(by_id[i]))
             ]
             if named:
-                self.target_id = named[0]
+                # the one followed so far, if it is still among them (a face that came back
+                # on the same body may carry the same name meanwhile)
+                self.target_id = self.target_id if self.target_id in named else named[0]
                 return by_id[self.target_id]
             # Following someone by name: any other face is ignored, however large.
             self.target_id = None

@@ -17,7 +17,8 @@ c = -1.5, c' = -3.0); this is our reading of how they act, parallel to their fac
   frames is kept) and by c' while it is still tentative, so a passing false detection dies
   fast; a track at k <= 0 is dropped;
 - an unmatched detection starts a track with k = v (or v');
-- a track is reported (`true_tracks`) while k >= kmin: two confirmed frames in a row.
+- a track is reported (`true_tracks`) while k >= kmin: two HOG-confirmed frames in a
+  row, or four vouched for by depth alone (as while following).
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """Depth for the follow loop (follow.depth): faces on bodies, and the followed person's body.
 
-A depth frame and its people cost some 30-40 ms, more than a 30 Hz frame has, so one is
+A depth frame and its people cost some 20-40 ms (the simulated camera's render included;
+more on a busy machine), more than a 30 Hz frame has room for, so one is
 taken every `every`-th frame: in the frame loop in the lockstep simulated world (a seed
 gives the same session every time), in a worker thread on live cameras (the frames it
 takes are not lost). The people of each depth frame are tracked over frames (Starke's

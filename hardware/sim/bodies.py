@@ -175,7 +175,8 @@ SKIN_RGB = (205, 160, 135)
 
 def body(face: np.ndarray, floor_z: float, clothing_rgb: tuple[int, int, int]) -> Body:
     """The person whose face's centre is at `face` (world frame), standing on the floor
-    at height floor_z and facing the head (the faces in the world always do)."""
+    at height floor_z, its body turned to the head (also while the person's face is turned
+    away: World's people turn only their heads, as far as the camera shows)."""
     fx, fy, fz = (float(c) for c in face)
     across = math.hypot(fx, fy)
     facing = (-fx / across, -fy / across) if across > 0 else (1.0, 0.0)
