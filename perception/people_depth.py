@@ -60,6 +60,7 @@ from functools import lru_cache
 import numpy as np
 
 from geometry import Pinhole
+from geometry.depth_noise import depth_sigma
 from perception.geometry import Box
 from perception.pointcloud import Cloud, CloudError
 from perception.segmentation import Plane, SegmentSettings, Voxels, components, fit_plane
@@ -148,12 +149,6 @@ class PeopleScene:
     ground: Ground
     people: tuple[Person, ...]
     rejected: tuple[Person, ...]
-
-
-def depth_sigma(z: np.ndarray) -> np.ndarray:
-    """A Kinect's axial depth noise at depth z (Nguyen et al. 2012): 1.2 mm + 1.9 mm
-    (z - 0.4 m)^2, 4 cm at 5 m. Floor and walls far away are that rough."""
-    return 0.0012 + 0.0019 * (z - 0.4) ** 2
 
 
 def cloud_from_depth(

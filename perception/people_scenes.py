@@ -4,7 +4,7 @@ A room is a floor, optionally a back wall, and standing figures (a vertical cyli
 legs and torso, a sphere for the head) or flat patches on the wall (posters). The sensor
 stands `sensor_height_m` above the floor, pitched down by `tilt_deg`, and sees the room
 through a `geometry.Pinhole`; depth gets a Kinect's axial noise
-(perception/people_depth.py `depth_sigma`). The points come back in the sensor frame
+(geometry/depth_noise.py `depth_sigma`). The points come back in the sensor frame
 (x right, y down, z forward) as an organised `Cloud`, with colours if asked for and
 labels: k + 1 where figure k is seen, else 0.
 """
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from geometry import Pinhole
-from perception.people_depth import depth_sigma
+from geometry.depth_noise import depth_sigma
 from perception.pointcloud import Cloud
 
 DEPTH_M = 0.25  # front to back of a body

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from geometry import Pinhole
+from geometry.depth_noise import depth_sigma
 from geometry.head_frame import head_rotation as rotation_of
 from hardware.depth_protocol import DepthFrame
 from hardware.protocols import DeviceError, HeadPose
@@ -153,8 +154,7 @@ class SimulatedDepthCamera:
         depth[unseen] = np.nan
         seen_as[unseen] = 0
         if self.noise:
-            sigma = np.float32(0.0019) * np.square(depth - np.float32(0.4)) + np.float32(0.0012)
-            depth += self._rng.standard_normal(depth.shape, np.float32) * sigma
+            depth += self._rng.standard_normal(depth.shape, np.float32) * depth_sigma(depth)
         colour = np.take(np.asarray(palette, np.uint8), seen_as, axis=0)
         self._count += 1
         return DepthFrame(self.now(), self._rays * depth[..., None], colour, self._count)
