@@ -1,8 +1,13 @@
 """Runs the `eva` command in a child process, as a user would, for the end-to-end tests."""
 
+import os
 import subprocess
 import sys
+import tempfile
+import threading
 from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def run_eva(*args: str, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -28,3 +33,23 @@ def start_demo_dashboard(data: Path) -> subprocess.Popen:
         stderr=subprocess.PIPE,
         text=True,
     )
+
+
+def peak_memory(command: list, stdin=subprocess.DEVNULL, timeout: float = 300):
+    """(exit code, stdout, stderr, peak resident memory in MiB) of `command` run from the
+    repository, read from the child's own rusage. Its output goes to files, so a chatty
+    child never blocks on a pipe; one still running after `timeout` is killed (the test
+    then fails on its exit code instead of hanging the run)."""
+    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
+        child = subprocess.Popen(
+            [str(c) for c in command], stdin=stdin, stdout=out, stderr=err, cwd=REPO
+        )
+        timer = threading.Timer(timeout, child.kill)
+        timer.start()
+        try:
+            _, status, usage = os.wait4(child.pid, 0)
+        finally:
+            timer.cancel()
+        child.returncode = os.waitstatus_to_exitcode(status)
+        out.seek(0), err.seek(0)
+        return child.returncode, out.read(), err.read(), usage.ru_maxrss / 1024

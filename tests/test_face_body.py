@@ -196,4 +196,3 @@ def test_depth_that_fails_while_the_face_is_away_lets_the_body_go_without_a_fals
         check.follow(None)  # her face is away
         assert check.lost() is None
     assert check.person_id is None and check.held_head() is None
-

@@ -186,9 +186,7 @@ def test_eval_people_on_the_uc3m_frames_meets_what_was_measured(tmp_path):
     assert figures["height_error_m"] <= 0.10  # measured 0.087
 
 
-def test_eval_people_leaves_out_a_frame_with_no_depth_by_name_and_scores_the_rest(
-    frames, capsys
-):
+def test_eval_people_leaves_out_a_frame_with_no_depth_by_name_and_scores_the_rest(frames, capsys):
     write_frame(frames / "images", "blind", TWO, depth=np.zeros((480, 640)))
     assert main(["eval", "people", "--frames", str(frames)]) == 0
     out, err = capsys.readouterr()

@@ -5,14 +5,13 @@ report's figures that no frame defined, written as JSON's null.
 The subprocesses' timeouts are guards against the old hangs, not timing asserts."""
 
 import json
-import os
 import queue
 import subprocess
 import sys
 import threading
 
 import pytest
-from eva_cli import run_eva
+from eva_cli import peak_memory, run_eva
 
 from app.commands.session import LONGEST_SESSION_S
 from app.report import FollowMeter
@@ -191,36 +190,15 @@ def test_piped_commands_run_as_they_arrive_not_when_the_pipe_closes(tmp_path, tr
     assert "Traceback" not in said and "Fatal Python error" not in said
 
 
-def _peak_rss_mb(command: list[str], stdin) -> tuple[int, float]:
-    """(exit code, peak resident memory in MiB) of `command`, read from its own rusage."""
-    child = subprocess.Popen(
-        command, stdin=stdin, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
-    )
-    try:
-        # Drain stderr beside the wait so a chatty child cannot block on a full pipe.
-        drained = threading.Thread(target=child.stderr.read, daemon=True)
-        drained.start()
-        timer = threading.Timer(GUARD_S, child.kill)
-        timer.start()
-        try:
-            _, status, usage = os.wait4(child.pid, 0)
-        finally:
-            timer.cancel()
-        child.returncode = os.waitstatus_to_exitcode(status)
-    finally:
-        child.kill()  # nothing if it has ended
-    return child.returncode, usage.ru_maxrss / 1024.0
-
-
 def test_a_flood_of_piped_lines_is_held_back_in_the_pipe_and_max_s_ends_it(transcript):
     run = eva("run", "--sim", "--commands", "-", "--max-s", "3", "--config", transcript)
-    code, baseline_mb = _peak_rss_mb(run, subprocess.DEVNULL)  # no commands, same session
+    code, _, _, baseline_mb = peak_memory(run, timeout=GUARD_S)  # no commands, same session
     assert code == 0
     producer = subprocess.Popen(
         'yes "follow me" | head -n 2000000', shell=True, stdout=subprocess.PIPE
     )
     try:
-        code, flood_mb = _peak_rss_mb(run, producer.stdout)
+        code, _, _, flood_mb = peak_memory(run, producer.stdout, GUARD_S)
         producer.stdout.close()  # its writers now get a broken pipe and end
     finally:
         producer.wait(timeout=GUARD_S)

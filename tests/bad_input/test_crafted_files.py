@@ -6,25 +6,23 @@ nothing already stored is lost."""
 import hashlib
 import importlib.util
 import json
-import os
 import shutil
 import struct
 import subprocess
 import sys
-import tempfile
 import zlib
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
+from eva_cli import peak_memory
 from stored import database
 
 from app.cli import main
 from facedb.store import FILE_NAME
 from hardware.image_files import MAX_IMAGE_PIXELS, ImageFileError, read_image
 
-REPO = Path(__file__).resolve().parents[2]
 LIMIT = f"is more than the limit of {MAX_IMAGE_PIXELS} pixels"
 
 
@@ -36,13 +34,7 @@ def eva(capsys, *args):
 
 def eva_process(*args):
     """`eva ARGS` in a child: (exit code, stdout, stderr, its peak resident memory in MB)."""
-    with tempfile.TemporaryFile("w+") as out, tempfile.TemporaryFile("w+") as err:
-        child = subprocess.Popen(
-            [sys.executable, "-m", "app.cli", *map(str, args)], stdout=out, stderr=err, cwd=REPO
-        )
-        _, status, usage = os.wait4(child.pid, 0)  # this child's own peak, in kB
-        out.seek(0), err.seek(0)
-        return os.waitstatus_to_exitcode(status), out.read(), err.read(), usage.ru_maxrss / 1024
+    return peak_memory([sys.executable, "-m", "app.cli", *args])
 
 
 def sha(path):
