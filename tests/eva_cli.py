@@ -1,5 +1,6 @@
 """Runs the `eva` command in a child process, as a user would, for the end-to-end tests."""
 
+import json
 import os
 import subprocess
 import sys
@@ -53,3 +54,12 @@ def peak_memory(command: list, stdin=subprocess.DEVNULL, timeout: float = 300):
         child.returncode = os.waitstatus_to_exitcode(status)
         out.seek(0), err.seek(0)
         return child.returncode, out.read(), err.read(), usage.ru_maxrss / 1024
+
+
+def strict_json(text: str):
+    """JSON as the standard has it: NaN and Infinity, which Python's json reads, refused."""
+
+    def refuse(constant: str):
+        raise ValueError(f"{constant} is not JSON")
+
+    return json.loads(text, parse_constant=refuse)

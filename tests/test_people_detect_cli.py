@@ -6,11 +6,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from eva_cli import run_eva
 
 from app.cli import main
 from perception.people_scenes import Figure, Room, render
 from perception.pointcloud import Cloud, write_pcd
-from tests.eva_cli import run_eva
 
 SET = Path(__file__).resolve().parents[1] / ".." / "shared" / "data" / "people_rgbd"
 UC3M = SET / "uc3m_vision_utils"

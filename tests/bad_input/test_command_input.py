@@ -11,7 +11,7 @@ import sys
 import threading
 
 import pytest
-from eva_cli import peak_memory, run_eva
+from eva_cli import peak_memory, run_eva, strict_json
 
 from app.commands.session import LONGEST_SESSION_S
 from app.report import FollowMeter
@@ -30,15 +30,6 @@ def transcript(tmp_path):
 
 def eva(*args: str) -> list[str]:
     return [sys.executable, "-m", "app.cli", *args]
-
-
-def strict_json(text: str):
-    """JSON as the standard has it: NaN and Infinity are refused."""
-
-    def refuse(constant: str):
-        raise ValueError(f"{constant} is not JSON")
-
-    return json.loads(text, parse_constant=refuse)
 
 
 def test_a_time_stamp_beyond_any_session_is_skipped_by_line_and_the_session_ends(

@@ -3,12 +3,12 @@ naming the key and its range, instead of failing later (a modulo by zero, an all
 traceback) or never (a session at NaN frames per second runs until killed); and figures
 that input leaves undefined are written as JSON's null, never as NaN."""
 
-import json
 import subprocess
 import sys
 import tomllib
 
 import pytest
+from eva_cli import strict_json
 
 from app.cli import main
 from app.config import ConfigError, load_config, set_value
@@ -68,15 +68,6 @@ def test_eva_run_with_an_unusable_fps_says_so_in_one_line_and_exits(tmp_path, fp
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1, done.stderr
     assert "sim.fps" in lines[0] and "(0, 240]" in lines[0]
-
-
-def strict_json(text: str):
-    """JSON as the standard has it: NaN and Infinity, which Python's json reads, refused."""
-
-    def refuse(constant: str):
-        raise ValueError(f"{constant} is not JSON")
-
-    return json.loads(text, parse_constant=refuse)
 
 
 def test_eval_speech_on_a_header_only_manifest_writes_json_with_null_figures(tmp_path, capsys):

@@ -16,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from eva_cli import peak_memory
+from eva_cli import peak_memory, strict_json
 from stored import database
 
 from app.cli import main
@@ -400,13 +400,6 @@ def noise_people(root, names, images=4):
         for k in range(images):
             noisy = np.clip(base + rng.normal(0, 8, base.shape), 0, 255).astype(np.uint8)
             cv2.imwrite(str(root / name / f"{k}.png"), noisy)
-
-
-def strict_json(text):
-    def refuse(constant):
-        raise ValueError(f"{constant} is no JSON")
-
-    return json.loads(text, parse_constant=refuse)
 
 
 def test_eval_faces_json_is_strict_and_far_is_null_without_strangers(tmp_path, capsys):

@@ -12,6 +12,7 @@ import re
 import numpy as np
 import pytest
 import skops.io
+from eva_cli import run_eva
 
 from app.cli import main
 from app.config import Config, set_value
@@ -24,7 +25,6 @@ from perception.object_classifier import ModelError, ObjectClassifier, ObjectMod
 from perception.pointcloud import write_pcd
 from perception.render_views import ViewSettings
 from speech.command_file import TimedCommand
-from tests.eva_cli import run_eva
 from tests.test_objects_cli import labelled_scene
 
 

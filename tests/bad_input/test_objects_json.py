@@ -1,19 +1,11 @@
 """`eva objects ...` and `eva eval segmentation|objects` print JSON every parser reads: a
 figure nothing defined (the mean IoU of no object) is null, never NaN."""
 
-import json
-
 import numpy as np
+from eva_cli import strict_json
 
 from app.cli import main
 from perception.pointcloud import Cloud, write_pcd
-
-
-def strict(text):
-    def refuse(constant):
-        raise ValueError(f"{constant} is not JSON")
-
-    return json.loads(text, parse_constant=refuse)
 
 
 def test_eval_segmentation_of_clouds_with_no_object_gives_a_null_mean(tmp_path, capsys):
@@ -26,4 +18,4 @@ def test_eval_segmentation_of_clouds_with_no_object_gives_a_null_mean(tmp_path, 
     stdout = capsys.readouterr().out
     assert code == 0
     expected = {"clouds": 1, "objects": 0, "mean_object_iou": None}
-    assert strict(stdout) == strict(out.read_text()) == expected
+    assert strict_json(stdout) == strict_json(out.read_text()) == expected
