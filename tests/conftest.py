@@ -40,3 +40,33 @@ def mesh_dir(tmp_path_factory):
         for instance in (0, 1):
             write_obj(make_object(kind, instance), root / kind / f"{kind}{instance}.obj")
     return root
+
+
+_exit_status = 0
+
+
+def pytest_sessionfinish(session, exitstatus):
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """A thread a test left running (a server a failed test never stopped) would keep the
+    interpreter from exiting after the summary, and CI would wait for it until its limit.
+    Name such threads and exit failed instead."""
+    import os
+    import sys
+    import threading
+    import time
+
+    deadline = time.monotonic() + 10  # request threads end at their own deadlines
+    for thread in threading.enumerate():
+        if thread is not threading.main_thread() and not thread.daemon:
+            thread.join(max(0.0, deadline - time.monotonic()))
+    left = [t.name for t in threading.enumerate() if t.is_alive() and not t.daemon]
+    left = [name for name in left if name != threading.main_thread().name]
+    if left:
+        print(f"\ntests left threads running: {', '.join(left)}; exiting without them",
+              file=sys.stderr, flush=True)
+        sys.stdout.flush()
+        os._exit(_exit_status or 1)

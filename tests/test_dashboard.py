@@ -323,14 +323,17 @@ def test_stop_ends_open_streams_and_leaves_no_thread():
 
     feeder = threading.Thread(target=feed)
     feeder.start()
-    reply = Client(dash).open("stream.mjpg")
-    reply.read(1000)
-    started = time.monotonic()
-    dash.stop()
-    assert time.monotonic() - started < 3.0
-    feeding.set()
-    feeder.join()
-    reply.close()
+    try:
+        reply = Client(dash).open("stream.mjpg")
+        reply.read(1000)
+        started = time.monotonic()
+        dash.stop()
+        assert time.monotonic() - started < 3.0
+        reply.close()
+    finally:  # a failure above must not leave the feeder or the server running
+        feeding.set()
+        feeder.join()
+        dash.stop()
     assert threading.active_count() == before
 
 

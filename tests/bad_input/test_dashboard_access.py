@@ -280,11 +280,14 @@ def test_an_https_client_is_refused_in_words(dash, caplog):
 
 def test_a_client_that_sends_nothing_is_closed_and_frees_its_thread(board, caplog, monkeypatch):
     monkeypatch.setattr("app.dashboard.REQUEST_TIMEOUT_S", 1.0)  # the deadline, not 10 s
+    monkeypatch.setattr("app.dashboard._Handler.timeout", 1.0)  # the socket's, set at import
     threads = threading.active_count()
     dash = Dashboard(board, port=0).start()
-    with socket.create_connection(("127.0.0.1", dash.port), timeout=REQUEST_TIMEOUT_S + 20) as s:
-        assert s.recv(1) == b""  # closed by the server, unanswered
-    dash.stop()  # waits for every request thread: it returns, so none is held
+    try:
+        with socket.create_connection(("127.0.0.1", dash.port), timeout=REQUEST_TIMEOUT_S + 20) as s:
+            assert s.recv(1) == b""  # closed by the server, unanswered
+    finally:
+        dash.stop()  # waits for every request thread: it returns, so none is held
     assert threading.active_count() == threads
     assert dashboard_warnings(caplog) == []  # an idle client is no error to report
 
@@ -330,11 +333,17 @@ def test_a_flood_of_idle_connections_takes_at_most_max_connections_threads(board
         assert threading.active_count() <= threads + 1 + MAX_CONNECTIONS  # + the server's
         warned = [r for r in dashboard_warnings(caplog) if "are open" in r.getMessage()]
         assert len(warned) == 1
+        for s in idle:
+            s.close()
+        # Each idle thread ends when it reads the close: on a busy machine that takes a while.
+        deadline = time.monotonic() + 10
+        while threading.active_count() > threads + 1 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert Client(dash).get("api/status")[0] == 200  # their threads ended: room again
     finally:
         for s in idle:
             s.close()
-    assert Client(dash).get("api/status")[0] == 200  # their threads ended: room again
-    dash.stop()
+        dash.stop()
     assert threading.active_count() == threads
 
 
