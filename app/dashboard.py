@@ -237,6 +237,9 @@ class Dashboard:
 class _Server(ThreadingHTTPServer):
     daemon_threads = False  # so stop() can wait for them: no thread outlives the dashboard
     block_on_close = True
+    # socketserver's backlog of 5 drops the SYN of a sixth connection made at once (a page
+    # loading its parts), which the client sends again only after a second or more.
+    request_queue_size = 2 * MAX_CONNECTIONS
     dashboard: Dashboard
 
     def __init__(self, *args, **kwargs):
