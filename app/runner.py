@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import json
 import sys
 import time
 from concurrent.futures import Future
@@ -12,6 +11,7 @@ from pathlib import Path
 
 from app.config import Config
 from app.devices import build, session_language
+from app.json_out import strict_json
 from app.listening import HeardCommands, wav_stream
 from app.overlay import VideoSink
 from app.paths import data_dir
@@ -122,7 +122,7 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
             microphone.close()
     report = make_report(session, chart, time.perf_counter() - started)
     if options.report:
-        text = json.dumps(report, indent=2, allow_nan=False)  # a NaN would be no JSON
+        text = strict_json(report, indent=2)  # a NaN is null, not a crash that loses the report
         Path(options.report).write_text(text + "\n", encoding="utf-8")
     for problem in chart.problems:
         print(f"eva: {problem}", file=sys.stderr)

@@ -117,6 +117,15 @@ def test_string_messages_bytes_equal_rosbags(document):
     assert_same_bytes(m.String(to_json(document)))
 
 
+def test_a_figure_that_is_not_a_number_is_published_as_null_not_refused():
+    """json.dumps(allow_nan=False) raised at the first NaN, and the topic went unpublished."""
+    text = to_json({"speed": math.nan, "faces": [{"depth": math.inf}]})
+    assert json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in {text}")) == {
+        "speed": None,
+        "faces": [{"depth": None}],
+    }
+
+
 def test_faces_name_each_track_and_the_followed_one():
     faces = json.loads(to_json(faces_document(a_step())))
     assert [(f["id"], f["followed"], f["detected"], f["name"]) for f in faces["faces"]] == [

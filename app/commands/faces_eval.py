@@ -11,7 +11,6 @@ step). predict_ms is one face at a time, as "who am I" asks.
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -21,6 +20,7 @@ from typing import TYPE_CHECKING
 from app.cli import Commands, add_common, tell_left_out
 from app.cli_args import whole
 from app.commands.people import IMAGE_SUFFIXES
+from app.json_out import strict_json
 
 if TYPE_CHECKING:
     import numpy as np
@@ -226,7 +226,7 @@ def _eval_faces(args: argparse.Namespace) -> int:
             f"train {f['train_s']:.2f} s  predict {f['predict_ms']:.2f} ms/face"
         )
     if args.json:
-        text = json.dumps(report, indent=2, allow_nan=False)  # a NaN would be no JSON
+        text = strict_json(report, indent=2)
         Path(args.json).write_text(text + "\n", encoding="utf-8")
     if args.plot:
         last = results[methods[0]]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -11,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from app.cli import Commands, add_common
 from app.cli_args import decimal
+from app.json_out import strict_json
 
 if TYPE_CHECKING:
     from app.config import Config
@@ -140,7 +140,7 @@ def _replay(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     session = replay(args.folder, args.data_dir)
     report = make_report(session, session.chart, time.perf_counter() - started)
-    text = json.dumps(report, indent=2, allow_nan=False)  # a NaN would be no JSON
+    text = strict_json(report, indent=2)
     if args.report:
         Path(args.report).write_text(text + "\n", encoding="utf-8")
     else:
@@ -157,7 +157,7 @@ def _soak(args: argparse.Namespace) -> int:
         figures = soak(config_of(args), args.minutes, progress=bar)
     finally:
         bar.finish()
-    text = json.dumps(figures, indent=2, allow_nan=False)
+    text = strict_json(figures, indent=2)
     if args.json:
         Path(args.json).write_text(text + "\n", encoding="utf-8")
     print(text)

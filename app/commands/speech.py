@@ -10,6 +10,7 @@ from pathlib import Path
 
 from app.cli import Commands, add_common, tell_left_out
 from app.cli_args import decimal
+from app.json_out import strict_json
 
 # speech.commands' LANGUAGES, written out so that building the parser does not import the
 # command languages; tests/test_cli.py checks they agree.
@@ -149,7 +150,7 @@ def _eval_speech(args: argparse.Namespace) -> int:
     finally:  # also before the error of a manifest with no usable file
         bar.finish()
         tell_left_out(skipped, args.manifest)
-    text = json.dumps(scores.as_json(), indent=2, allow_nan=False)
+    text = strict_json(scores.as_json(), indent=2)
     print(text)
     if args.json:
         Path(args.json).write_text(text + "\n", encoding="utf-8")

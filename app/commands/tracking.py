@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 from app.cli import Commands, add_common
+from app.json_out import strict_json
 
 # perception.multi_tracker's TRACKERS, written out so that building the parser imports no
 # OpenCV or SciPy; tests/test_cli.py checks they agree.
@@ -74,7 +74,7 @@ def _eval_tracking(args: argparse.Namespace) -> int:
             f"{score.ms_per_frame:.1f} ms/frame"
         )
     if args.json:
-        Path(args.json).write_text(json.dumps(report, indent=2, allow_nan=False) + "\n")
+        Path(args.json).write_text(strict_json(report, indent=2) + "\n")
     if args.plot:
         plot(sequence, runs, args.plot)
     return 0
@@ -111,7 +111,7 @@ def _bench_pipeline(args: argparse.Namespace) -> int:
 
         # made after the run alone, which its idle interface and listener would share
         figures["with_ros"] = measure_pipeline(args.seconds, alongside=RosTraffic())
-    text = json.dumps(figures, indent=2, allow_nan=False)  # a NaN would be no JSON
+    text = strict_json(figures, indent=2)
     print(text)
     if args.json:
         Path(args.json).write_text(text + "\n")

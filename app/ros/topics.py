@@ -10,9 +10,9 @@ vision_msgs is not part of a base install, and one JSON string is read by
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 
+from app.json_out import strict_json
 from app.ros.network import ros_topic
 
 
@@ -62,8 +62,8 @@ def topic_names(namespace: str) -> dict[str, str]:
 
 
 def to_json(document: dict) -> str:
-    """A topic's JSON text: compact, and never NaN (which no JSON reader takes)."""
-    return json.dumps(document, separators=(",", ":"), allow_nan=False)
+    """A topic's JSON text: compact, a NaN as null (no JSON reader takes NaN)."""
+    return strict_json(document, separators=(",", ":"))
 
 
 def faces_document(step) -> dict:
