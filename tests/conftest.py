@@ -66,7 +66,10 @@ def pytest_unconfigure(config):
     left = [t.name for t in threading.enumerate() if t.is_alive() and not t.daemon]
     left = [name for name in left if name != threading.main_thread().name]
     if left:
-        print(f"\ntests left threads running: {', '.join(left)}; exiting without them",
-              file=sys.stderr, flush=True)
+        print(
+            f"\ntests left threads running: {', '.join(left)}; exiting without them",
+            file=sys.stderr,
+            flush=True,
+        )
         sys.stdout.flush()
         os._exit(_exit_status or 1)

@@ -284,7 +284,8 @@ def test_a_client_that_sends_nothing_is_closed_and_frees_its_thread(board, caplo
     threads = threading.active_count()
     dash = Dashboard(board, port=0).start()
     try:
-        with socket.create_connection(("127.0.0.1", dash.port), timeout=REQUEST_TIMEOUT_S + 20) as s:
+        address = ("127.0.0.1", dash.port)
+        with socket.create_connection(address, timeout=REQUEST_TIMEOUT_S + 20) as s:
             assert s.recv(1) == b""  # closed by the server, unanswered
     finally:
         dash.stop()  # waits for every request thread: it returns, so none is held
