@@ -181,3 +181,16 @@ def test_a_peer_writing_the_command_topic_with_another_type_is_named(peer, capsy
         "Eva uses std_msgs/msg/String there"
     ) in said
     assert list(board.due(0.0)) == []  # nothing of it reached the session
+
+
+def test_a_bench_run_that_fails_before_the_ros_traffic_leaves_no_listener():
+    """`eva bench pipeline --ros` starts a listening process for a day; a run that fails
+    first must not leave it behind."""
+    from app.ros.load import RosTraffic
+
+    with pytest.raises(RuntimeError, match="the pipeline failed"):
+        with RosTraffic(RosConfig(domain_id=random.randint(100, 200))) as traffic:
+            listener = traffic.listener
+            assert listener.poll() is None
+            raise RuntimeError("the pipeline failed")
+    assert listener.poll() is not None

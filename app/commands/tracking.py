@@ -110,7 +110,8 @@ def _bench_pipeline(args: argparse.Namespace) -> int:
         from app.ros.load import RosTraffic
 
         # made after the run alone, which its idle interface and listener would share
-        figures["with_ros"] = measure_pipeline(args.seconds, alongside=RosTraffic())
+        with RosTraffic() as traffic:
+            figures["with_ros"] = measure_pipeline(args.seconds, alongside=traffic)
     text = strict_json(figures, indent=2)
     print(text)
     if args.json:

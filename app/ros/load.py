@@ -36,15 +36,35 @@ class RosTraffic:
 
         use_loopback_unless_configured()  # the listener inherits it
         settings = settings or RosConfig(domain_id=random.randint(100, 200))
+        self.image, self.step = _room_frame()
         self.board = RosBoard()
         self.ros = RosInterface(settings, self.board).start()
-        self.listener = subprocess.Popen(
-            [sys.executable, "-m", "app.ros.load", str(self.ros.domain), "86400"],
-            stdout=subprocess.PIPE,
-            text=True,
-        )
-        self.image, self.step = _room_frame()
+        self._left = False
+        try:
+            self.listener = subprocess.Popen(
+                [sys.executable, "-m", "app.ros.load", str(self.ros.domain), "86400"],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+        except OSError:
+            self._leave()
+            raise
         time.sleep(STARTUP_S)
+
+    def __enter__(self) -> RosTraffic:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """A run that failed before __call__ leaves no listener (it would run for a day)."""
+        if self.listener.poll() is None:
+            self.listener.kill()
+            self.listener.communicate()
+        self._leave()
+
+    def _leave(self) -> None:
+        if not self._left:
+            self._left = True
+            self.ros.stop()
 
     def __call__(self, stop: threading.Event) -> dict:
         from dataclasses import replace
@@ -61,7 +81,7 @@ class RosTraffic:
             next_t += 1.0 / FPS
             stop.wait(max(next_t - time.monotonic(), 0.0))
         seconds = time.monotonic() - started
-        self.ros.stop()
+        self._leave()
         self.listener.terminate()
         out, _ = self.listener.communicate(timeout=10)
         figures = json.loads(out) if out.strip() else {}
