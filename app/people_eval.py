@@ -64,8 +64,10 @@ class FrameResult:
 def stated_heights(folder: Path) -> dict[tuple[str, int], float]:
     """(prefix relative to the bench file's folder, user value) -> stated height, from every
     `depth_bench.txt` below `folder` (`PREFIX HEIGHT [USER_VALUE] [SERIAL]`, `//` comments;
-    user value 1 when left out, and 1 also names the region of a mask stored as 255)."""
-    heights = {}
+    user value 1 when left out, and 1 also names the region of a mask stored as 255).
+    Two lines that give one person two heights are an error: either may be the wrong one."""
+    heights: dict[tuple[str, int], float] = {}
+    stated_at: dict[tuple[str, int], int] = {}
     for bench in sorted(folder.rglob("depth_bench.txt")):
         for number, line in enumerate(bench.read_text(errors="replace").splitlines(), 1):
             words = line.split()
@@ -79,8 +81,13 @@ def stated_heights(folder: Path) -> dict[tuple[str, int], float]:
                     f"{bench}, line {number}: expected 'PREFIX HEIGHT [USER_VALUE] [SERIAL]', "
                     f"got {line.strip()[:60]!r}"
                 ) from None
-            prefix = (bench.parent / words[0]).resolve()
-            heights[(str(prefix), user)] = height
+            key = (str((bench.parent / words[0]).resolve()), user)
+            if key in heights and heights[key] != height:
+                raise FrameError(
+                    f"{bench}, line {number}: {words[0]} user {user} is {height} m here but "
+                    f"{heights[key]} m on line {stated_at[key]}"
+                )
+            heights[key], stated_at[key] = height, number
     return heights
 
 

@@ -203,3 +203,11 @@ def test_eval_people_refuses_a_counts_file_that_is_not_utf8_before_any_frame(
     out, err = capsys.readouterr()
     assert "counts.csv: is not UTF-8 text" in err and err.count("\n") == 1
     assert out == ""  # refused before the frames were scored, not after
+
+
+def test_eval_people_refuses_a_person_given_two_heights_naming_both_lines(frames, capsys):
+    bench = frames / "images" / "depth_bench.txt"
+    bench.write_text(bench.read_text() + "two_a 1.8 1\ntwo_a 1.7 2\n")  # a repeat, a clash
+    assert main(["eval", "people", "--frames", str(frames)]) == 2
+    said = capsys.readouterr().err
+    assert "depth_bench.txt, line 5: two_a user 2 is 1.7 m here but 1.6 m on line 3" in said
