@@ -30,10 +30,18 @@ class FollowMeter:
     _returned_at: list[float] = field(default_factory=list)
     _reacquired: list[bool] = field(default_factory=list)
 
-    def add(self, t: float, center: tuple[float, float] | None, in_view: bool, in_reach: bool):
-        """One following frame: the true face centre (px) and whether it is visible/reachable."""
+    def add(
+        self,
+        t: float,
+        center: tuple[float, float] | None,
+        in_view: bool,
+        in_reach: bool,
+        facing: bool = True,
+    ):
+        """One following frame: the true face centre (px), whether it is in view and in
+        reach, and whether it faces the head (a face turned away is in view, not visible)."""
         self.frames += 1
-        self.frames_face_visible += int(in_view)
+        self.frames_face_visible += int(in_view and facing)
         centred = False
         if in_reach and center is not None:
             error = math.hypot(center[0] - self.width / 2.0, center[1] - self.height / 2.0)

@@ -297,7 +297,8 @@ class LockstepSession(Session):
             self.meter.add(t, None, False, False)
             return
         truth = people[0]
-        self.meter.add(t, tuple(truth["center"]), truth["in_view"], truth["in_reach"])
+        center = tuple(truth["center"])
+        self.meter.add(t, center, truth["in_view"], truth["in_reach"], truth["facing"])
 
 
 class SimulatedSession(LockstepSession):

@@ -5,7 +5,7 @@ from types import SimpleNamespace
 
 import pytest
 
-from app.report import PeopleMeter, aims_at
+from app.report import FollowMeter, PeopleMeter, aims_at
 from perception.geometry import Box
 
 
@@ -85,3 +85,12 @@ def test_a_turn_where_the_head_went_to_someone_else_is_kept_as_long_as_it_stayed
 
 def test_nobody_followed_before_the_turn_makes_no_turn():
     assert run_turn(lambda t, after: step(500.0)) == []
+
+
+def test_a_face_turned_away_is_in_view_but_not_visible_and_its_head_is_still_centred():
+    meter = FollowMeter(640, 480)
+    meter.add(0.0, (320.0, 240.0), True, True)
+    meter.add(0.1, (320.0, 240.0), True, True, facing=False)  # the back of the head
+    summary = meter.summary()
+    assert summary["frames_face_visible"] == 1
+    assert summary["frames_in_reach"] == 2 and summary["centred_fraction"] == 1.0
