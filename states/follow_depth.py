@@ -204,13 +204,17 @@ class BodyCheck:
         ids = {id(t.person): t.id for t in self._people.tracks_ if t.seen}
         self._ids = tuple(ids[id(p)] for p in people)
         self._true = true = {t.id for t in self._people.true_tracks()}
+        # The followed person's track is kept while it lives, true or not: one missed depth
+        # frame drops a track just confirmed below kmin, and that is no loss to report.
+        alive = {t.id for t in self._people.tracks_}
+        kept = true | ({self.person_id} & alive)
         for person_id, region in zip(self._ids, fusion.regions_ if fusion else (), strict=True):
             self._heads[person_id] = (at, region)
-        self._heads = {i: head for i, head in self._heads.items() if i in true}
-        if self.person_id is not None and self.person_id not in true:
+        self._heads = {i: head for i, head in self._heads.items() if i in kept}
+        if self.person_id is not None and self.person_id not in alive:
             # A depth camera that failed lost sight of everyone, not the person: the body
             # is let go (colour alone) without telling anyone they are gone.
             if err is None:
                 self._lost = Lost(self._names.get(self.person_id))
             self.person_id = None
-        self._names = {i: name for i, name in self._names.items() if i in true}
+        self._names = {i: name for i, name in self._names.items() if i in kept}

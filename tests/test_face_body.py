@@ -196,3 +196,60 @@ def test_depth_that_fails_while_the_face_is_away_lets_the_body_go_without_a_fals
         check.follow(None)  # her face is away
         assert check.lost() is None
     assert check.person_id is None and check.held_head() is None
+
+
+class HiddenAt:
+    """The simulated depth camera, but the reads in `hidden` see the room without anyone
+    (the person missed by a depth frame), and from read `gone_from` on for good."""
+
+    name = "depth camera"
+
+    def __init__(self, depth, empty, hidden: set[int], gone_from: int = 10**9):
+        self.depth, self.empty, self.hidden, self.gone_from, self.reads = (
+            depth,
+            empty,
+            hidden,
+            gone_from,
+            0,
+        )
+
+    def read(self) -> DepthFrame:
+        self.reads += 1
+        if self.reads in self.hidden or self.reads >= self.gone_from:
+            return self.empty.read()
+        return self.depth.read()
+
+
+def empty_room(pose: HeadPose) -> SimulatedDepthCamera:
+    world = World(seed=0)
+    world.head = SimulatedHead(start=pose)
+    depth = SimulatedDepthCamera(None, world.head.pose_exact, world=world)
+    depth.open()
+    return depth
+
+
+def test_one_missed_depth_frame_is_no_loss_of_a_person_just_confirmed():
+    """A person track confirmed by depth alone (four frames) fell below kmin at its first
+    miss, and Eva said "I have lost Anna" while Anna stood there; she is lost when her
+    track ends, a few missed frames later."""
+    pose = HeadPose(16.0, 5.0)
+    faces, depth = scene((20.0, 2.0, 1.6), (8.0, 10.0, 2.5), pose)
+    check = BodyCheck(HiddenAt(depth, empty_room(pose), {5}, gone_from=9), COLOUR, every=1)
+    anna = Track(Box(*faces["Astronaut"].box), (0.0, 0.0), 0.0, 0.0, 3, True)
+    for count in range(4):
+        check.frame(count, pose)
+        check.follow(anna, (anna,), {0: "Anna"})
+    followed = check.person_id
+    assert followed is not None  # k = 6 after four depth-only frames, kmin 5
+    for count in range(4, 8):  # her face turns away; read 5 misses her, read 6 sees her
+        check.frame(count, pose)
+        check.follow(None)
+        assert check.lost() is None and check.person_id == followed
+        assert check.held_head() is not None  # the head keeps aiming at her head
+    said = []
+    for count in range(8, 14):  # gone for good from read 9
+        check.frame(count, pose)
+        check.follow(None)
+        said.append(check.lost())
+    assert [lost.name for lost in said if lost is not None] == ["Anna"]
+    assert check.person_id is None and check.held_head() is None
