@@ -59,6 +59,22 @@ def writer(participant, name, kind):
     return DataWriter(participant, Topic(participant, name, kind, qos=qos), qos=qos)
 
 
+def matched(*entities, timeout=10.0):
+    """Wait until each of the test's readers and writers has found Eva's side of its topic:
+    a sample written before that is lost (volatile), so a fixed sleep failed on a busy
+    machine."""
+    deadline = time.monotonic() + timeout
+    for entity in entities:
+        status = (
+            entity.get_publication_matched_status
+            if isinstance(entity, DataWriter)
+            else entity.get_subscription_matched_status
+        )
+        while status().current_count < 1:
+            assert time.monotonic() < deadline, f"{entity} found no peer in {timeout} s"
+            time.sleep(0.02)
+
+
 def wait_for(read, count=1, timeout=5.0):
     got, deadline = [], time.monotonic() + timeout
     while len(got) < count and time.monotonic() < deadline:
@@ -79,7 +95,7 @@ def test_joint_states_state_and_camera_reach_another_participant(peer):
     joints = reader(participant, "rt/test_eva/joint_states", m.JointState)
     states = reader(participant, "rt/test_eva/state", m.String)
     images = reader(participant, "rt/test_eva/camera/image/compressed", m.CompressedImage)
-    time.sleep(0.5)  # discovery
+    matched(joints, states, images)
     frames(board, pose=HeadPose(30.0, -10.0))
     joint = wait_for(joints)[-1]
     assert list(joint.name) == ["pan", "tilt"]
@@ -93,7 +109,7 @@ def test_a_malformed_command_is_refused_with_its_reason_and_a_good_one_is_queued
     board, _, ros, participant = peer
     refused = reader(participant, "rt/test_eva/refused", m.String)
     commands = writer(participant, "rt/test_eva/command", m.String)
-    time.sleep(0.5)
+    matched(refused, commands)
     commands.write(m.String("follow\x07 me"))
     commands.write(m.String("   "))
     commands.write(m.String("follow me"))
@@ -125,7 +141,7 @@ def test_a_bad_head_goal_is_refused_and_the_head_stays(peer, names, positions, s
     refused = reader(participant, "rt/test_eva/refused", m.String)
     goals = writer(participant, "rt/test_eva/head_goal", m.JointState)
     frames(board, state=state, n=1)
-    time.sleep(0.5)
+    matched(refused, goals)
     goals.write(m.JointState(m.header(0.0), names, positions, [], []))
     answer = json.loads(wait_for(refused)[0].data)
     assert answer["topic"] == "/test_eva/head_goal"
@@ -137,7 +153,7 @@ def test_a_head_goal_in_main_moves_the_head(peer):
     board, robot, ros, participant = peer
     goals = writer(participant, "rt/test_eva/head_goal", m.JointState)
     frames(board, n=1)
-    time.sleep(0.5)
+    matched(goals)
     goals.write(m.JointState(m.header(0.0), ["tilt"], [math.radians(-12.0)], [], []))
     deadline = time.monotonic() + 3
     while robot.head.goal() == HeadPose(0.0, 0.0) and time.monotonic() < deadline:
