@@ -106,14 +106,19 @@ class _RecordingHead:
 def test_goal_sender_sends_only_the_newest_goal_at_its_fixed_rate():
     head = _RecordingHead(delay_s=0.02)
     sender = GoalSender(head, rate_hz=20.0)
+    started = time.monotonic()
     sender.start()
     for i in range(40):  # goals arrive far faster than the bus takes them
         sender.submit(HeadPose(float(i), 0.0))
         time.sleep(0.002)
     time.sleep(0.2)
     sender.stop()
+    running_s = time.monotonic() - started
     assert head.goals[-1] == HeadPose(39.0, 0.0)  # the last goal always goes out
-    assert len(head.goals) < 10  # stale goals were replaced, not queued
+    # stale goals were replaced, not queued: no more went out than 20 Hz allows (a slow
+    # machine stretches the loop above, and with it what the rate allows)
+    assert len(head.goals) <= 20.0 * running_s + 2
+    assert len(head.goals) < 40
 
 
 def test_goal_sender_reports_a_bus_error_on_the_next_submit():
