@@ -63,3 +63,9 @@ def strict_json(text: str):
         raise ValueError(f"{constant} is not JSON")
 
     return json.loads(text, parse_constant=refuse)
+
+
+def threads_since(before: set[threading.Thread]) -> list[str]:
+    """Names of the threads alive now that were not in `before`: what a test left running.
+    A count would also drop when an earlier test's thread ends meanwhile."""
+    return [t.name for t in threading.enumerate() if t not in before]

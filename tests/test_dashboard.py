@@ -17,6 +17,7 @@ import urllib.request
 import cv2
 import numpy as np
 import pytest
+from eva_cli import threads_since
 
 from app.config import load_config, set_value
 from app.dashboard import HIGHLIGHT, MAX_STREAMS, Dashboard, DashboardError, highlight
@@ -310,7 +311,7 @@ def test_bad_port_or_host_is_a_clear_error():
 
 def test_stop_ends_open_streams_and_leaves_no_thread():
     board = StatusBoard()
-    before = threading.active_count()
+    before = set(threading.enumerate())
     dash = Dashboard(board, port=0).start()
     feeding = threading.Event()
 
@@ -334,7 +335,7 @@ def test_stop_ends_open_streams_and_leaves_no_thread():
         feeding.set()
         feeder.join()
         dash.stop()
-    assert threading.active_count() == before
+    assert threads_since(before) == []
 
 
 def test_views_beyond_the_limit_are_refused():

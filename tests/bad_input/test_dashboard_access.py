@@ -21,7 +21,7 @@ from urllib.parse import parse_qs, urlsplit
 
 import numpy as np
 import pytest
-from eva_cli import start_demo_dashboard
+from eva_cli import start_demo_dashboard, threads_since
 from test_dashboard import Client, get, post_command, printed_url
 
 from app.dashboard import MAX_CONNECTIONS, REQUEST_TIMEOUT_S, Dashboard, DashboardError
@@ -281,7 +281,7 @@ def test_an_https_client_is_refused_in_words(dash, caplog):
 def test_a_client_that_sends_nothing_is_closed_and_frees_its_thread(board, caplog, monkeypatch):
     monkeypatch.setattr("app.dashboard.REQUEST_TIMEOUT_S", 1.0)  # the deadline, not 10 s
     monkeypatch.setattr("app.dashboard._Handler.timeout", 1.0)  # the socket's, set at import
-    threads = threading.active_count()
+    before = set(threading.enumerate())
     dash = Dashboard(board, port=0).start()
     try:
         address = ("127.0.0.1", dash.port)
@@ -289,7 +289,7 @@ def test_a_client_that_sends_nothing_is_closed_and_frees_its_thread(board, caplo
             assert s.recv(1) == b""  # closed by the server, unanswered
     finally:
         dash.stop()  # waits for every request thread: it returns, so none is held
-    assert threading.active_count() == threads
+    assert threads_since(before) == []
     assert dashboard_warnings(caplog) == []  # an idle client is no error to report
 
 
@@ -322,7 +322,7 @@ def test_a_request_sent_a_byte_at_a_time_is_cut_at_the_deadline(board, caplog, m
 def test_a_flood_of_idle_connections_takes_at_most_max_connections_threads(board, caplog):
     """Anyone on the machine can open connections, token or not: beyond MAX_CONNECTIONS
     they are closed at once, said in one line, and the dashboard answers again after."""
-    threads = threading.active_count()
+    before = set(threading.enumerate())
     dash = Dashboard(board, port=0).start()
     idle = [socket.create_connection(("127.0.0.1", dash.port)) for _ in range(MAX_CONNECTIONS)]
     try:
@@ -331,21 +331,21 @@ def test_a_flood_of_idle_connections_takes_at_most_max_connections_threads(board
             s.settimeout(5)
             assert s.recv(1) == b""  # closed unheard, not given a thread
             s.close()
-        assert threading.active_count() <= threads + 1 + MAX_CONNECTIONS  # + the server's
+        assert len(threads_since(before)) <= 1 + MAX_CONNECTIONS  # + the server's
         warned = [r for r in dashboard_warnings(caplog) if "are open" in r.getMessage()]
         assert len(warned) == 1
         for s in idle:
             s.close()
         # Each idle thread ends when it reads the close: on a busy machine that takes a while.
         deadline = time.monotonic() + 10
-        while threading.active_count() > threads + 1 and time.monotonic() < deadline:
+        while len(threads_since(before)) > 1 and time.monotonic() < deadline:
             time.sleep(0.05)
         assert Client(dash).get("api/status")[0] == 200  # their threads ended: room again
     finally:
         for s in idle:
             s.close()
         dash.stop()
-    assert threading.active_count() == threads
+    assert threads_since(before) == []
 
 
 def test_a_non_ascii_request_line_is_answered_without_a_traceback(dash, capfd, caplog):
