@@ -321,6 +321,7 @@ class _Handler(BaseHTTPRequestHandler):
             super().handle()
         finally:
             self._deadline.cancel()
+            self._deadline.join()  # its thread ends with the request's, not after it
 
     def parse_request(self) -> bool:
         parsed = super().parse_request()  # reads the headers too
