@@ -6,6 +6,7 @@ sees devices only through their protocols.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,6 +21,8 @@ from states.classify_object import ObjectAnswer
 from states.follow_face import FollowSettings, FollowStep
 from states.head_control import GoalSender
 from states.people import People
+
+log = logging.getLogger(__name__)
 
 # A head whose position has not changed for this long is not going to reach its goal.
 STALL_S = 0.5
@@ -85,6 +88,11 @@ class Robot:
                 problems.append(str(err))
             except (OSError, ValueError, RuntimeError) as err:
                 problems.append(f"{name}: {err}")
+            except Exception as err:  # unforeseen, but still no start
+                # Raised out of the chart's start, it would be swallowed as an event no
+                # transition takes, and Eva would start as if the device were ready.
+                log.debug("%s check failed", name, exc_info=True)
+                problems.append(f"{name}: {type(err).__name__}: {err}")
         return problems
 
     def _check_camera(self) -> None:

@@ -68,6 +68,21 @@ def test_start_names_the_failing_device_and_ends(tmp_path):
     assert len(chart.problems) == 1 and "camera" in chart.problems[0]
 
 
+class _BrokenHead(SimulatedHead):
+    """A head whose open raises what no device should (a damaged recorded file did)."""
+
+    def open(self) -> None:
+        raise KeyError("no such register")
+
+
+def test_a_device_check_that_raises_the_unforeseen_still_ends_start_by_name(image_folder):
+    """The chart turns an exception out of start into an event no transition takes: Eva
+    started as if every device were ready."""
+    chart = EvaChart(make_robot(image_folder, head=_BrokenHead()))
+    assert chart.visited == ["start", "end"]
+    assert chart.problems[0] == "head: KeyError: 'no such register'"
+
+
 def test_hello_is_answered_and_returns_to_main(image_folder):
     chart = EvaChart(make_robot(image_folder))
     say(chart, "hello eva")
