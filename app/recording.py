@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import zipfile
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -182,7 +184,7 @@ class Recording:
             with np.load(path) as arrays:
                 colors = arrays["colors"] if "colors" in arrays else None
                 return DepthFrame(t, arrays["points"], colors, index)
-        except (OSError, ValueError, KeyError) as err:
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as err:
             raise RecordingError(f"recording {self.folder}: {path.name} is missing or bad") from err
 
     def frames_with_commands(self) -> Iterator[tuple[list[CommandEvent], FrameEvent | None]]:
@@ -206,6 +208,8 @@ def read_recording(folder: str | Path) -> Recording:
         header = json.loads(header_path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise RecordingError(f"{header_path}: cannot be read ({err})") from None
+    if not isinstance(header, dict):
+        raise RecordingError(f"{header_path}: is no JSON object")
     if header.get("format") != FORMAT:
         raise RecordingError(f"{folder} is no Eva recording (format {header.get('format')!r})")
     if header.get("version") != VERSION:
@@ -213,6 +217,9 @@ def read_recording(folder: str | Path) -> Recording:
             f"{folder} was recorded by format version {header.get('version')}; "
             f"this Eva replays version {VERSION}"
         )
+    for key in ("camera", "config"):
+        if not isinstance(header.get(key), dict):
+            raise RecordingError(f"{header_path}: {key!r} is missing or not an object")
     frames, commands, depth_times, end_t = [], [], [], None
     events_path = folder / "events.jsonl"
     if not events_path.is_file():
@@ -224,27 +231,43 @@ def read_recording(folder: str | Path) -> Recording:
             if kind == "frame":
                 frames.append(
                     FrameEvent(
-                        event["index"],
-                        float(event["t"]),
-                        HeadPose(*event["pose"]),
-                        event["state"],
+                        _whole(event["index"]),
+                        _finite(event["t"]),
+                        HeadPose(*map(_finite, event["pose"])),
+                        str(event["state"]),
                         tuple(event["truth"]),
                     )
                 )
             elif kind == "command":
+                if not isinstance(event["text"], str):
+                    raise ValueError(f"a command's text is {event['text']!r}, not words")
                 commands.append(
-                    CommandEvent(float(event["t"]), event["text"], int(event["before_frame"]))
+                    CommandEvent(_finite(event["t"]), event["text"], _whole(event["before_frame"]))
                 )
             elif kind == "depth":
-                if int(event["number"]) != len(depth_times):
+                if _whole(event["number"]) != len(depth_times):
                     raise ValueError(f"depth capture {event['number']} out of order")
-                depth_times.append((float(event["t"]), int(event["index"])))
+                depth_times.append((_finite(event["t"]), _whole(event["index"])))
             elif kind == "end":
-                end_t = float(event["t"])
-        except (json.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+                end_t = _finite(event["t"])
+        except (json.JSONDecodeError, KeyError, TypeError, ValueError, OverflowError) as err:
             raise RecordingError(f"{events_path}:{number}: bad event ({err})") from None
     if end_t is None:
         raise RecordingError(
             f"recording {folder} is incomplete (the session did not end; was it killed?)"
         )
     return Recording(folder, header, frames, commands, end_t, depth_times)
+
+
+def _finite(value) -> float:
+    number = float(value)
+    if not math.isfinite(number):
+        raise ValueError(f"{value!r} is not a finite number")
+    return number
+
+
+def _whole(value) -> int:
+    """A frame index or count as written: an int, not a string or a float."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+        raise ValueError(f"{value!r} is not a frame number")
+    return value

@@ -1,6 +1,7 @@
 """Recording a simulated session and replaying it gives the same report; bad folders fail."""
 
 import json
+import re
 
 import pytest
 from eva_cli import run_eva
@@ -134,3 +135,65 @@ def test_a_session_followed_with_depth_replays_to_the_same_people(tmp_path):
     session = replay(tmp_path / "session")
     again = make_report(session, session.chart, 0.0)
     assert again["people"] == live["people"] and again["follow"] == live["follow"]
+
+
+def _damaged_copy(recorded, tmp_path, edit_header=None, edit_event=None):
+    """A copy of the recording with its header or its events changed."""
+    import shutil
+
+    copy = tmp_path / "damaged"
+    shutil.copytree(recorded / "session", copy)
+    if edit_header is not None:
+        header = json.loads((copy / "session.json").read_text())
+        (copy / "session.json").write_text(edit_header(header))
+    if edit_event is not None:
+        events = [json.loads(e) for e in (copy / "events.jsonl").read_text().splitlines()]
+        kind, change = edit_event
+        first = next(e for e in events if e["kind"] == kind)
+        change(first)
+        # what json.dumps writes for inf and nan, as a hand-edited file may hold them
+        (copy / "events.jsonl").write_text("\n".join(json.dumps(e) for e in events) + "\n")
+    return copy
+
+
+@pytest.mark.parametrize(
+    ("header", "event", "says"),
+    [
+        (lambda h: "null", None, "session.json: is no JSON object"),
+        (lambda h: json.dumps({**h, "camera": None}), None, "'camera' is missing"),
+        (lambda h: json.dumps({k: v for k, v in h.items() if k != "config"}), None, "'config'"),
+        (None, ("command", lambda e: e.update(text=None)), "text is None, not words"),
+        (None, ("frame", lambda e: e.update(index="11")), "'11' is not a frame number"),
+        (None, ("command", lambda e: e.update(before_frame=1e400)), "inf is not a frame number"),
+        (None, ("command", lambda e: e.update(t=float("inf"))), "inf is not a finite number"),
+        (None, ("frame", lambda e: e.update(pose=[float("nan"), 0.0])), "nan is not a finite"),
+    ],
+    ids=["null", "no-camera", "no-config", "text", "index", "huge", "inf", "nan-pose"],
+)
+def test_a_damaged_recording_is_refused_naming_what_is_wrong(
+    recorded, tmp_path, header, event, says
+):
+    """Each of these gave a traceback (AttributeError, KeyError, TypeError, OverflowError)
+    in replay or export, or replayed without a word."""
+    copy = _damaged_copy(recorded, tmp_path, header, event)
+    with pytest.raises(RecordingError, match=re.escape(says)):
+        read_recording(copy)
+
+
+def test_a_truncated_depth_capture_is_named(recorded, tmp_path):
+    copy = _damaged_copy(recorded, tmp_path)
+    path = copy / "depth" / "000000.npz"
+    path.write_bytes(path.read_bytes()[:500])  # a BadZipFile, which start's check let pass
+    with pytest.raises(RecordingError, match="000000.npz is missing or bad"):
+        read_recording(copy).depth(0)
+
+
+def test_a_replay_that_cannot_start_fails_and_says_why(recorded, tmp_path):
+    import shutil
+
+    copy = _damaged_copy(recorded, tmp_path)
+    shutil.rmtree(copy / "frames")
+    result = run_eva("replay", str(copy), "--report", str(tmp_path / "r.json"))
+    assert result.returncode == 2  # it was 0, the failure only inside the report
+    assert "no such image file" in result.stderr and "could not start" in result.stderr
+    assert json.loads((tmp_path / "r.json").read_text())["exit"] == "start_failed"

@@ -145,6 +145,11 @@ def _replay(args: argparse.Namespace) -> int:
         Path(args.report).write_text(text + "\n", encoding="utf-8")
     else:
         print(text)
+    for problem in session.chart.problems:
+        print(f"eva: {problem}", file=sys.stderr)
+    if report["exit"] != "end":  # as `eva run`: a session that could not start is a failure
+        print("eva: the replay could not start; see the messages above", file=sys.stderr)
+        return 2
     return 0
 
 
