@@ -8,7 +8,10 @@ a sound database is reported and left as it is, never replaced.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
+import logging
 import os
 import sqlite3
 import threading
@@ -22,6 +25,8 @@ from facedb.names import FaceDBError, checked_name, key, skeleton, validate_name
 
 if TYPE_CHECKING:  # imported where images are coded: `eva people list` needs neither
     import numpy as np
+
+log = logging.getLogger(__name__)
 
 FILE_NAME = "faces.sqlite3"
 
@@ -43,6 +48,15 @@ CREATE TABLE IF NOT EXISTS faces (
 CREATE INDEX IF NOT EXISTS faces_person ON faces(person_id);
 CREATE TABLE IF NOT EXISTS model (key TEXT PRIMARY KEY, value TEXT NOT NULL);
 """
+
+
+@functools.cache
+def _schema_columns() -> dict[str, set[str]]:
+    """Each table of _SCHEMA and its columns, read from the schema itself."""
+    with contextlib.closing(sqlite3.connect(":memory:")) as db:
+        db.executescript(_SCHEMA)
+        tables = [row[0] for row in db.execute("SELECT name FROM sqlite_master WHERE type='table'")]
+        return {t: {row[1] for row in db.execute(f"PRAGMA table_info({t})")} for t in tables}
 
 
 @dataclass(frozen=True)
@@ -76,17 +90,24 @@ class FaceDB:
         old_umask = os.umask(0o077)  # the -wal and -shm files are created 0600 too
         try:
             existed = self.path.exists()
-            # The chart's activities run in their own threads; the lock serialises them.
-            self._db = sqlite3.connect(
-                self.path, isolation_level=None, timeout=10.0, check_same_thread=False
-            )
+            try:
+                # The chart's activities run in their own threads; the lock serialises them.
+                self._db = sqlite3.connect(
+                    self.path, isolation_level=None, timeout=10.0, check_same_thread=False
+                )
+            except sqlite3.Error as err:  # a folder, or a link to nowhere, at its path
+                raise FaceDBError(
+                    f"face database {self.path} cannot be opened ({err}): it is no file; "
+                    "it was left untouched: move it away to start with an empty database"
+                ) from None
             self._lock = threading.RLock()
             try:
+                if existed:  # before anything is written to it
+                    self._check()
+                    self._check_tables()
                 self._db.execute("PRAGMA foreign_keys = ON")
                 self._db.execute("PRAGMA journal_mode = WAL")
                 self._db.execute("PRAGMA synchronous = FULL")
-                if existed:
-                    self._check()
                 self._db.executescript(_SCHEMA)
             except sqlite3.DatabaseError as err:
                 self._db.close()
@@ -101,6 +122,15 @@ class FaceDB:
         result = self._db.execute("PRAGMA quick_check").fetchone()[0]
         if result != "ok":
             raise sqlite3.DatabaseError(result)
+
+    def _check_tables(self) -> None:
+        """Another program's SQLite file at this path has tables of the same names but
+        not Eva's columns: every query would fail on it, one by one."""
+        for table, columns in _schema_columns().items():
+            have = {row[1] for row in self._db.execute(f"PRAGMA table_info({table})")}
+            if have and not columns <= have:  # a table it lacks is made by the schema
+                missing = ", ".join(sorted(columns - have))
+                raise sqlite3.DatabaseError(f"table {table} lacks Eva's columns {missing}")
 
     def _damaged(self, err: Exception) -> FaceDBError:
         return FaceDBError(
@@ -156,15 +186,26 @@ class FaceDB:
         import cv2
         import numpy as np
 
-        query = "SELECT p.name, f.png FROM faces f JOIN people p ON p.id = f.person_id"
+        query = "SELECT f.id, p.name, f.png FROM faces f JOIN people p ON p.id = f.person_id"
         args: tuple = ()
         if name is not None:
             query += " WHERE p.id = ?"
             args = (self._existing(name)[0],)
-        images, names = [], []
-        for person, png in self._read(query + " ORDER BY f.id", args):
-            images.append(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE))
+        images, names, unreadable = [], [], []
+        for face_id, person, png in self._read(query + " ORDER BY f.id", args):
+            image = cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_GRAYSCALE)
+            if image is None or image.size == 0:
+                unreadable.append(f"{face_id} ({person})")
+                continue
+            images.append(image)
             names.append(person)
+        if unreadable:
+            log.warning(
+                "face database %s: crop %s cannot be decoded and is left out; the rest "
+                "are used (remove and learn that person again to replace it)",
+                self.path,
+                ", ".join(unreadable),
+            )
         return images, names
 
     def model_info(self) -> dict:

@@ -116,6 +116,38 @@ def test_a_damaged_file_is_reported_and_left_untouched(tmp_path):
     assert path.read_bytes() == junk
 
 
+def test_a_folder_at_the_databases_path_is_named_not_a_traceback(tmp_path):
+    (tmp_path / FILE_NAME).mkdir()
+    with pytest.raises(FaceDBError, match="cannot be opened .*no file.*left untouched"):
+        FaceDB(tmp_path)
+    assert (tmp_path / FILE_NAME).is_dir()
+
+
+def test_another_programs_database_is_reported_and_left_untouched(tmp_path):
+    """Tables named as Eva's, other columns: every query failed on its own, unexplained."""
+    path = tmp_path / FILE_NAME
+    with sqlite3.connect(path) as other:
+        other.execute("CREATE TABLE people (id INTEGER PRIMARY KEY, nickname TEXT)")
+        other.execute("INSERT INTO people (nickname) VALUES ('x')")
+    other.close()
+    before = path.read_bytes()
+    with pytest.raises(FaceDBError, match="table people lacks Eva's columns.*left untouched"):
+        FaceDB(tmp_path)
+    assert path.read_bytes() == before
+
+
+def test_a_crop_that_does_not_decode_is_left_out_by_name_and_the_rest_are_read(tmp_path, caplog):
+    with FaceDB(tmp_path) as db:
+        db.add("Anna", faces(3))
+    with sqlite3.connect(tmp_path / FILE_NAME) as raw:
+        raw.execute("UPDATE faces SET png = x'0011' WHERE id = 2")
+    raw.close()
+    with FaceDB(tmp_path) as db:
+        images, names = db.faces("Anna")
+    assert len(images) == 2 and names == ["Anna", "Anna"]
+    assert "crop 2 (Anna) cannot be decoded" in caplog.text
+
+
 def test_a_database_with_a_corrupted_page_is_reported(tmp_path):
     with FaceDB(tmp_path) as db:
         for i in range(5):
