@@ -250,3 +250,17 @@ def test_forced_scores_rank_what_was_said_first(whisper):
     assert abs(free[0].logprob - stop) < 2.0  # the free decoding wrote about this
     key = whisper._interpreter.read("stop").key
     assert whisper._margin(states, seconds, key, "stop") == 0.0  # free says stop too
+
+
+def test_a_bad_wav_with_the_model_loaded_and_never_used_exits_cleanly(tmp_path):
+    """The model's background encoding of silence was still running when `eva listen`
+    exited after naming the bad file: the process died (segmentation fault, or "terminate
+    called without an active exception") instead of exiting 2."""
+    from eva_cli import run_eva
+
+    empty = tmp_path / "empty.wav"
+    empty.write_bytes(b"")
+    for _ in range(2):  # it crashed in most runs, not all
+        done = run_eva("listen", "--engine", "whisper", "--wav", empty)
+        assert done.returncode == 2, done.stderr
+        assert "is empty" in done.stderr and "terminate called" not in done.stderr

@@ -88,13 +88,21 @@ def _recognizer(args: argparse.Namespace):
 
 
 def _listen(args: argparse.Namespace) -> int:
+    language, recognizer = _recognizer(args)
+    if recognizer is None:
+        return 2
+    try:
+        return _hear(args, language, recognizer)
+    finally:
+        recognizer.close()  # a model freed at exit, not at the interpreter's teardown
+
+
+def _hear(args: argparse.Namespace, language, recognizer) -> int:
+    """Print what `recognizer` makes of each WAV, or of the microphone until Ctrl-C."""
     from hardware.protocols import DeviceError
     from speech.audio import AudioError, read_wav
     from speech.engines import listen, understand
 
-    language, recognizer = _recognizer(args)
-    if recognizer is None:
-        return 2
     status = 0
 
     def show(utterance) -> None:

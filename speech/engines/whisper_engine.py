@@ -27,6 +27,7 @@ tuning (`bench_speech.py --tune-whisper`), so longer commands cost one decoding 
 
 from __future__ import annotations
 
+import atexit
 import logging
 import os
 import threading
@@ -348,6 +349,8 @@ class WhisperRecognizer:
         return Utterance(" ".join(normalise(heard)), 0.0, alternatives)
 
     def close(self) -> None:
+        if self._whisper is not None:
+            self._silence.exception()  # its encoding runs in the model: let it end first
         self._whisper = None
 
 
@@ -364,6 +367,19 @@ def _first_seconds(chunks: Iterable[np.ndarray], seconds: float) -> np.ndarray:
     return np.concatenate(kept) if kept else np.zeros(0, np.int16)
 
 
+# Background threads. One still inside CTranslate2 (or freeing the model there) while the
+# interpreter shuts down crashed the process: a segmentation fault, or "terminate called
+# without an active exception", after `eva listen --wav EMPTY.wav` had said its error with
+# the model loaded and never used. Exit waits for them to end.
+_THREADS: set[threading.Thread] = set()
+
+
+@atexit.register
+def _join_background() -> None:
+    for thread in list(_THREADS):
+        thread.join()
+
+
 def _in_background(work: Callable[[], np.ndarray], name: str) -> Future:
     """`work()` in a daemon thread; its result (or its error) from the future."""
     future: Future = Future()
@@ -374,5 +390,8 @@ def _in_background(work: Callable[[], np.ndarray], name: str) -> Future:
         except BaseException as error:  # noqa: BLE001 - raised again by result()
             future.set_exception(error)
 
-    threading.Thread(target=run, name=name, daemon=True).start()
+    thread = threading.Thread(target=run, name=name, daemon=True)
+    _THREADS.difference_update([t for t in _THREADS if not t.is_alive()])
+    _THREADS.add(thread)
+    thread.start()
     return future
