@@ -106,3 +106,16 @@ def test_a_folder_that_is_no_recording_is_named(tmp_path):
     assert f"{tmp_path} is no recording: session.json is missing" in result.stderr
     assert not (tmp_path / "bag").exists()
     assert not (tmp_path / ".bag.partial").exists()
+
+
+def test_a_frame_that_does_not_decode_is_named_and_no_bag_is_left(bag, tmp_path):
+    """It was copied into the bag as it was, and the export said it wrote the bag."""
+    import shutil
+
+    rec = tmp_path / "rec"
+    shutil.copytree(bag / "rec", rec)
+    (rec / "frames" / "000010.jpg").write_bytes(b"hello")
+    result = run_eva("export", "bag", rec, tmp_path / "out")
+    assert result.returncode == 2, result.stderr
+    assert "000010.jpg" in result.stderr and "Traceback" not in result.stderr
+    assert not (tmp_path / "out").exists() and not (tmp_path / ".out.partial").exists()

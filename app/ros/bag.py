@@ -86,6 +86,7 @@ def export_bag(session: str | Path, out: str | Path, namespace: str = "/eva") ->
             stamp = start + frame.t
             joints = m.joint_state(stamp, list(JOINTS), [pose.pan, pose.tilt], speed)
             write("joint_states", frame.t, joints)
+            recording.image(frame.index)  # one that does not decode is named, not copied
             jpeg = (recording.folder / "frames" / f"{frame.index:06d}.jpg").read_bytes()
             write("camera", frame.t, m.jpeg_image(stamp, CAMERA_FRAME, jpeg))
             if frame.state != state:
