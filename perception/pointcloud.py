@@ -102,9 +102,8 @@ def _read_pcd(path: Path) -> Cloud:
         raise CloudError(f"{path}: not a PCD point cloud: {reason}") from err
     names = data.dtype.names or ()
     if len(data) != width * height:
-        raise CloudError(
-            f"{path}: PCD is truncated: {len(data)} points for a {width}x{height} grid"
-        )
+        what = "is truncated" if len(data) < width * height else "holds more than its header says"
+        raise CloudError(f"{path}: PCD {what}: {len(data)} points for a {width}x{height} grid")
     points = np.stack([data["x"], data["y"], data["z"]], axis=1).astype(np.float32)
     colors = None
     for name in ("rgba", "rgb"):
@@ -251,9 +250,10 @@ def _read_ply(path: Path) -> Cloud:
     if vertices is None or len(vertices) == 0:
         raise CloudError(f"{path}: PLY holds no vertices")
     promised = _ply_vertices_promised(path)
-    if promised is not None and len(vertices) < promised:  # trimesh keeps what is there
+    if promised is not None and len(vertices) != promised:  # trimesh keeps what is there
+        what = "truncated" if len(vertices) < promised else "more vertices than its header says"
         raise CloudError(
-            f"{path}: truncated: its header promises {promised} vertices, the file holds "
+            f"{path}: {what}: its header promises {promised} vertices, the file holds "
             f"{len(vertices)}"
         )
     colors = None
@@ -271,7 +271,10 @@ def _ply_vertices_promised(path: Path) -> int | None:
         header = file.read(65536).split(b"end_header", 1)[0]
     for line in header.splitlines():
         words = line.split()
-        if words[:2] == [b"element", b"vertex"] and len(words) == 3 and words[2].isdigit():
+        if words[:2] == [b"element", b"vertex"] and len(words) == 3:
+            if not words[2].isdigit():  # "-3": trimesh read on and gave what followed
+                count = words[2].decode(errors="replace")
+                raise CloudError(f"{path}: its header's vertex count {count!r} is no count")
             return int(words[2])
     return None
 

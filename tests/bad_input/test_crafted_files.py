@@ -590,3 +590,21 @@ def test_a_ply_shorter_than_its_header_says_is_named_truncated(tmp_path, capsys)
     whole = tmp_path / "whole.ply"
     whole.write_text(header.replace("vertex 5", "vertex 3") + body)
     assert eva(capsys, "objects", "esf", whole)[0] == 0
+
+
+def test_a_ply_whose_vertex_count_is_no_count_is_refused(tmp_path, capsys):
+    """`element vertex -3`: trimesh read on, and a result was computed on what followed."""
+    header = "ply\nformat ascii 1.0\nelement vertex -3\nproperty float x\nproperty float y\n"
+    body = "property float z\nend_header\n" + "0 0 1\n0 1 1\n1 0 1\n" * 100
+    path = tmp_path / "minus.ply"
+    path.write_text(header + body)
+    code, _, err = eva(capsys, "objects", "esf", path)
+    assert (code, err) == (2, f"eva: {path}: its header's vertex count '-3' is no count\n")
+
+
+def test_a_pcd_with_more_points_than_its_header_is_not_called_truncated(tmp_path, capsys):
+    path = tmp_path / "long.pcd"
+    path.write_text(PCD + POINTS * 5)  # 15 points for a 3x1 grid
+    code, _, err = eva(capsys, "objects", "segment", path)
+    assert code == 2
+    assert "holds more than its header says: 15 points for a 3x1 grid" in err
