@@ -76,8 +76,11 @@ def test_bad_input_gets_one_clear_error_and_loses_nothing(tmp_path, capsys):
     blank = tmp_path / "blank"
     blank.mkdir()
     cv2.imwrite(str(blank / "wall.png"), np.full((200, 200, 3), 120, np.uint8))
+    thin = crops_dir(tmp_path / "thin", 2)
+    cv2.imwrite(str(thin / "line.png"), np.zeros((1, 500), np.uint8))  # "lies outside" before
     cases = [
         (["add", "Bob", "--from-dir", str(broken), "--cropped"], "x.png: not a readable image"),
+        (["add", "Bob", "--from-dir", str(thin), "--cropped"], "line.png: a 500x1 image is too"),
         (["add", "Bob", "--from-dir", str(blank)], "no face found"),
         (["add", "ANNA", "--from-dir", str(good), "--cropped"], "already known"),
         (["add", "a/b", "--from-dir", str(good), "--cropped"], "only letters"),

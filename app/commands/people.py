@@ -77,6 +77,9 @@ def _list(args: argparse.Namespace) -> int:
     return 0
 
 
+MIN_CROP_PX = 8  # a ready-cut face smaller than this a side holds no face to learn
+
+
 def faces_from_dir(
     folder: str | Path,
     cropped: bool,
@@ -109,6 +112,9 @@ def faces_from_dir(
         except ImageFileError as err:  # one bad file refuses the folder: nobody half-enrolled
             raise FaceDBError(str(err)) from None
         if cropped:
+            if min(gray.shape) < MIN_CROP_PX:  # one bad file refuses the folder, as above
+                h, w = gray.shape
+                raise FaceDBError(f"{path}: a {w}x{h} image is too small to be a face crop")
             faces.append(StoredFace(cropper.normalise(gray), source=str(path)))
             continue
         gray = _detection_size(gray)
