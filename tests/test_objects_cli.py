@@ -223,6 +223,17 @@ def test_train_with_no_usable_mesh_names_them_and_fails(tmp_path, capsys):
     assert err.splitlines()[-1] == "eva: none of the 2 meshes could be described"
 
 
+def test_train_to_a_folder_is_refused_before_any_training(tmp_path, capsys, mesh_dir):
+    """It trained for the whole run, then failed to rename its file onto the folder."""
+    (tmp_path / "models").mkdir()
+    code, out, err = run(
+        capsys, "objects", "train", str(mesh_dir), "--out", str(tmp_path / "models")
+    )
+    assert (code, out) == (2, "")
+    assert err == f"eva: {tmp_path / 'models'} is a folder; --out names the model file to write\n"
+    assert list((tmp_path / "models").iterdir()) == []
+
+
 def test_train_with_one_class_left_fails_naming_it(tmp_path, capsys):
     root = folder_with_unusable_files(tmp_path / "meshes")
     for good in root.glob("box/*.obj"):

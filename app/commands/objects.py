@@ -138,6 +138,10 @@ def _train(args: argparse.Namespace) -> int:
     from perception.object_classifier import train_model
     from perception.render_views import ViewSettings
 
+    out = Path(args.out) if args.out else model_path(args)
+    if out.is_dir():  # said now, not after the whole training
+        print(f"eva: {out} is a folder; --out names the model file to write", file=sys.stderr)
+        return 2
     skipped: list[str] = []
     bar = TerminalBar("rendering and describing views", unit="mesh")
     try:
@@ -151,7 +155,6 @@ def _train(args: argparse.Namespace) -> int:
     finally:  # also before the error of a folder with too little left to train on
         bar.finish()
         tell_left_out(skipped, args.mesh_dir)
-    out = Path(args.out) if args.out else model_path(args)
     save_model(model, out)
     print(f"model of {len(model.classes)} classes ({', '.join(model.classes)}) saved to {out}")
     return 0
