@@ -89,6 +89,8 @@ def _text(image: np.ndarray, text: str, origin: tuple[int, int]) -> None:
     thin text shifted by a pixel each way: drawn thicker, OpenCV 5 also widens the glyphs,
     and the outline drifted off the letters ("fcollow_facee")."""
     x, y = origin
+    # Hershey fonts have ASCII only; a lone surrogate crashed the process inside putText.
+    text = text.encode("ascii", "replace").decode("ascii")
     for dx, dy in ((-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)):
         cv2.putText(
             image, text, (x + dx, y + dy), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 1, cv2.LINE_AA

@@ -154,6 +154,11 @@ def _parse_line(line: str, number: int) -> TimedCommand | None:
     control = next((ch for ch in text if unicodedata.category(ch) == "Cc" and ch != "\t"), None)
     if control is not None:
         raise _BadLine(f"control character U+{ord(control):04X}")
+    # A lone surrogate (JSON's "\udfff" on the dashboard or ROS) is no character, and
+    # OpenCV's putText, drawing the heard text, crashed the process on it.
+    surrogate = next((ch for ch in text if unicodedata.category(ch) == "Cs"), None)
+    if surrogate is not None:
+        raise _BadLine(f"lone surrogate U+{ord(surrogate):04X} (not a character)")
     t, text = _split_time(text)
     if not text:
         raise _BadLine("time stamp without a command")

@@ -76,6 +76,7 @@ def test_readable_text_that_is_no_command_is_kept():
         ("follow\x00me", "control character U+0000"),
         ("look \x1b[31mleft", "control character U+001B"),
         ("caf\ufffd follow", "undecodable bytes"),
+        ("\udfff follow me", "lone surrogate U+DFFF"),  # JSON allows it; putText crashed
         ("x" * 201, "longer than 200 characters"),
         ("86400.5 goodbye", "time stamp 86400.5 s is beyond the longest session (86400 s)"),
         ("999999999 goodbye", "time stamp 999999999 s is beyond the longest session"),

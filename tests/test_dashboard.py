@@ -196,6 +196,7 @@ def test_bad_commands_get_one_clear_error_and_the_session_runs_on(live):
     for text, says in [
         ("", "empty"),
         ("follow\nme", "control character"),
+        ("\udfff follow me", "lone surrogate"),  # drawn as heard, it crashed the session
         ("x" * 300, "than 200"),  # the limit, named
         (42, "expected text"),
     ]:

@@ -57,3 +57,21 @@ def test_a_person_followed_by_their_body_is_boxed_in_amber_and_named_person():
     assert np.array_equal(out[225, 300], grey[225, 300])  # no face box, no cross inside
     assert not np.any(np.all(out == RED, axis=2))
     assert (np.all(out[160:200, 280:380] > 200, axis=2)).sum() > 30  # "person" above it
+
+
+def test_text_that_is_no_ascii_or_no_character_is_drawn_in_a_child_without_a_crash():
+    """cv2.putText on a lone surrogate killed the process (a segmentation fault): a
+    command posted as JSON's "\\udfff follow me" was drawn as heard on every frame."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from app.overlay import _text\n"
+        "image = np.zeros((60, 400, 3), np.uint8)\n"
+        "_text(image, 'heard: \\udfff f\\u00fcr mich \\u263a', (5, 40))\n"
+        "print(int(image.max()))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert int(done.stdout) == 255  # the letters were drawn
