@@ -94,6 +94,7 @@ class EvaChart(StateChart):
         self.look_goal: HeadPose | None = None
         self._run = None
         self._frames = None
+        self._inside: str | None = None  # the state entered last and not yet left
         self.activity_returned_at: float | None = None
         super().__init__(**kwargs)
 
@@ -165,6 +166,12 @@ class EvaChart(StateChart):
         self.look_goal = None
 
     def on_enter_state(self, target: State) -> None:
+        if target.id == self._inside:
+            # An internal self-transition ("say that again" while an activity runs): the
+            # library enters the state again without leaving it. A new subscription here
+            # closed the running activity's frames, and learning or "what is this" failed.
+            return
+        self._inside = target.id
         self.visited.append(target.id)
         if target.id in BUILDERS:
             # Subscribe here, in the transition, so the activity's thread misses no frame.
@@ -173,6 +180,7 @@ class EvaChart(StateChart):
             self.activity_returned_at = None
 
     def on_exit_state(self, source: State) -> None:
+        self._inside = None
         # Closing here, not when the activity returns, keeps the lockstep world waiting
         # until the chart has taken the activity's answer.
         if source.id in BUILDERS and self._frames is not None:
