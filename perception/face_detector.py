@@ -51,7 +51,12 @@ class FaceDetector:
         if not path.is_file():
             known = ", ".join(sorted(CASCADES))
             raise ValueError(f"face cascade {self.cascade!r}: no file {path} (known: {known})")
-        classifier = cv2.CascadeClassifier(str(path))
+        try:
+            classifier = cv2.CascadeClassifier(str(path))
+        except (cv2.error, SystemError):  # a file that is no XML (OpenCV's parser threw)
+            raise ValueError(
+                f"face cascade {self.cascade!r}: {path} is not a cascade file"
+            ) from None
         if classifier.empty():
             raise ValueError(f"face cascade {self.cascade!r}: {path} is not a cascade file")
         self._classifier = classifier
