@@ -83,6 +83,22 @@ def test_a_device_check_that_raises_the_unforeseen_still_ends_start_by_name(imag
     assert chart.problems[0] == "head: KeyError: 'no such register'"
 
 
+def test_a_cascade_file_that_is_no_xml_is_named_and_start_ends(image_folder, tmp_path):
+    """OpenCV's parser raised SystemError on it, which no check caught: start went on."""
+    from perception.face_detector import FaceDetector
+
+    junk = tmp_path / "cascade.xml"
+    junk.write_text("root:x:0:0:root:/root:/bin/bash\n")
+    robot = make_robot(image_folder)
+    robot.detector = FaceDetector(cascade=str(junk))
+    chart = EvaChart(robot)
+    assert chart.visited == ["start", "end"]
+    assert (
+        chart.problems[0]
+        == f"face detector: face cascade {str(junk)!r}: {junk} is not a cascade file"
+    )
+
+
 def test_hello_is_answered_and_returns_to_main(image_folder):
     chart = EvaChart(make_robot(image_folder))
     say(chart, "hello eva")
@@ -203,6 +219,22 @@ def test_who_am_i_without_a_face_says_so(image_folder, tmp_path):
     assert feed_frames(robot, lambda: chart.state_id == "main")
     assert robot.speaker.transcript[-1] == "I can't see a face."
     assert chart.visited[-3:] == ["who_am_i", "response", "main"]
+
+
+def test_words_that_are_no_command_leave_a_running_activity_its_frames(image_folder, tmp_path):
+    """The library enters the state again on "say that again" (an internal self-transition)
+    without leaving it; the chart subscribed anew there and closed the activity's frames, so
+    learning said it saw no face well and "what is this" that its capture was cancelled."""
+    robot = make_robot_with_people(image_folder, tmp_path)
+    chart = EvaChart(robot)
+    say(chart, "who am i")
+    frames = chart._frames
+    say(chart, "blah blah")
+    assert robot.speaker.transcript[-1] == NOT_UNDERSTOOD
+    assert chart._frames is frames and chart.visited.count("who_am_i") == 1
+    assert feed_frames(robot, lambda: chart.state_id == "main")
+    assert robot.speaker.transcript[-1] == "I can't see a face."  # its own answer, no failure
+    assert chart.problems == []
 
 
 def test_what_is_this_without_a_depth_camera_is_reported(image_folder):
