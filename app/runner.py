@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import os
 import sys
 import time
 from concurrent.futures import Future
@@ -71,6 +72,8 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
 
     `schedule` may be a Future of one: it is waited for once the devices are built, so a
     schedule that takes a moment to make (a recogniser to load) is made meanwhile."""
+    if options.report:
+        _check_writable(Path(options.report))
     faces = Path(options.faces_dir) if options.faces_dir else None
     built = build(config, options.simulated, data_dir(options.data_dir), faces)
     if isinstance(schedule, Future):
@@ -195,6 +198,17 @@ def _start_ros(config: Config, options: RunOptions, robot):
     ros = RosInterface(config.ros, RosBoard(), robot).start()
     print(f"eva: ROS 2 on {ros.where}", file=sys.stderr)
     return ros
+
+
+def _check_writable(path: Path) -> None:
+    """Refuse a report path now that would fail only after the whole session."""
+    folder = path.parent if str(path.parent) else Path(".")
+    if path.is_dir():
+        raise ValueError(f"--report {path}: is a folder; name the file to write")
+    if not folder.is_dir():
+        raise ValueError(f"--report {path}: there is no folder {folder}")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"--report {path}: the folder {folder} is not writable")
 
 
 def _start_dashboard(config: Config, options: RunOptions, board=None):

@@ -1,7 +1,8 @@
 """When each command reaches the state machine: time-stamped, spaced out, or as read.
 
 A command file's time stamps are seconds of session time. Lines without one
-follow the previous command after `gap_s`, as a person would speak them. Lines
+follow the previous command after `gap_s`, as a person would speak them, and never
+after the next time-stamped line: the file's order is kept. Lines
 from stdin (typed on a terminal, or a pipe) arrive when they are read.
 
 A schedule whose next command is WAIT_NOTICE_S or more ahead says so, once, through
@@ -56,12 +57,23 @@ class CommandSchedule:
         tell: Tell | None = None,
     ):
         """`tell` hears when the next command is far ahead (None: nobody is told)."""
+        commands = list(commands)
+        # The next time stamp after each line: a line without one is due `gap_s` after the
+        # one before it, but never after the next time-stamped line (it came before it in
+        # the file: "1 hello / look left / 2 goodbye" must not end before "look left").
+        following: list[float] = []
+        upcoming = float("inf")
+        for command in reversed(commands):
+            following.append(upcoming)
+            if command.t is not None:
+                upcoming = command.t
+        following.reverse()
         self._pending: list[tuple[float, TimedCommand]] = []
         t = first_s - gap_s
-        for command in commands:
-            t = command.t if command.t is not None else t + gap_s
+        for command, cap in zip(commands, following, strict=True):
+            t = command.t if command.t is not None else min(t + gap_s, cap)
             self._pending.append((t, command))
-        self._pending.sort(key=lambda item: item[0])
+        self._pending.sort(key=lambda item: item[0])  # stable: lines of one time keep order
         self.last_t = self._pending[-1][0] if self._pending else 0.0
         self._notice = WaitNotice(tell)
 

@@ -16,7 +16,7 @@ from eva_cli import peak_memory, run_eva, strict_json
 from app.commands.session import LONGEST_SESSION_S
 from app.report import FollowMeter
 from app.schedule import CommandSchedule, TypedCommands
-from speech.command_file import MAX_SESSION_S, TimedCommand, iter_commands
+from speech.command_file import MAX_SESSION_S, TimedCommand, iter_commands, read_commands
 
 GUARD_S = 300  # a first run in a test run also trains the built-in object model
 
@@ -102,6 +102,19 @@ def test_schedules_tell_of_a_far_command_once():
     assert told == ["next command at 01:02:05 (line 4), waiting"]
     near = CommandSchedule([TimedCommand(20.0, "goodbye", 1)], tell=told.append)
     assert list(near.due(0.0)) == [] and len(told) == 1
+
+
+def test_a_line_without_a_time_is_never_due_after_the_next_timed_one():
+    """It was due 3 s after the line before it, whatever came next: "look left" ran after
+    "6 look right", and in "1 hello / look left / 2 goodbye" never ran at all."""
+    commands, problems = read_commands(["5 hello", "look left", "6 look right", "look up"])
+    assert problems == []
+    schedule = CommandSchedule(commands)
+    due = [(t, c.text) for t, c in schedule.due(100.0)]
+    assert due == [(5.0, "hello"), (6.0, "look left"), (6.0, "look right"), (9.0, "look up")]
+    commands, _ = read_commands(["1 hello", "look left", "2 goodbye"])
+    texts = [c.text for _, c in CommandSchedule(commands).due(100.0)]
+    assert texts == ["hello", "look left", "goodbye"]
 
 
 def test_stdin_lines_run_in_order_timed_ones_at_their_time_or_at_once():
@@ -225,3 +238,14 @@ def test_a_pipeline_run_that_tracked_no_frame_has_null_latency_and_strict_json()
     assert strict_json(json.dumps(figures, allow_nan=False))["frames_in"] == 1
     meter.tracked(0)
     assert meter.stats().latency_ms_p95 >= 0.0
+
+
+@pytest.mark.parametrize(
+    ("where", "says"),
+    [("missing/r.json", "there is no folder"), (".", "is a folder; name the file to write")],
+)
+def test_a_report_path_that_cannot_be_written_is_refused_before_the_session(tmp_path, where, says):
+    """It was found only when the report was written, after the whole session."""
+    done = run_eva("run", "--sim", "--max-s", "600", "--report", tmp_path / where)
+    assert done.returncode == 2, done.stderr
+    assert says in done.stderr and "Traceback" not in done.stderr
