@@ -15,7 +15,9 @@ import importlib
 import logging
 import os
 import pkgutil
+import signal
 import sys
+import threading
 from dataclasses import dataclass
 
 import app.commands
@@ -67,8 +69,19 @@ def make_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, taken as Ctrl-C is: a session ends as goodbye would (its report, video
+    and recording written), any other command stops where it is."""
+
+
+def _terminate(signum, frame) -> None:
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     args = make_parser().parse_args(argv)
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     logging.basicConfig(
         level=logging.DEBUG if getattr(args, "verbose", False) else logging.WARNING,
         format="%(levelname)s %(name)s: %(message)s",
@@ -76,9 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     one_blas_thread()
     try:
         return args.handler(args)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as stop:
         print("eva: interrupted", file=sys.stderr)
-        return 130
+        return 143 if isinstance(stop, Terminated) else 130
     except Exception as err:
         if not isinstance(err, _answered_errors()):
             raise

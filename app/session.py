@@ -251,6 +251,18 @@ class LockstepSession(Session):
         self.chart = chart = EvaChart(self.robot)
         if not chart.is_terminated:  # start failed: the devices are released already
             self._listening()  # the grammar and the dashboard know who is enrolled
+        try:
+            self._frames_until_the_end(chart)
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: end as goodbye would, report and all
+            if not chart.is_terminated:
+                self.deliver(self.now(), TimedCommand(None, "goodbye", 0))
+        self._finish()
+        if self.recorder is not None:
+            self.recorder.close(self.now())
+        self._close_status()
+        return chart
+
+    def _frames_until_the_end(self, chart: EvaChart) -> None:
         following = False
         while not chart.is_terminated:
             self._deliver_due(self.now())
@@ -279,11 +291,6 @@ class LockstepSession(Session):
                 following = False
                 self.meter.pause()
                 self.people.pause()
-        self._finish()
-        if self.recorder is not None:
-            self.recorder.close(self.now())
-        self._close_status()
-        return chart
 
     def now(self) -> float:
         raise NotImplementedError

@@ -6,6 +6,7 @@ The subprocesses' timeouts are guards against the old hangs, not timing asserts.
 
 import json
 import queue
+import signal
 import subprocess
 import sys
 import threading
@@ -249,3 +250,44 @@ def test_a_report_path_that_cannot_be_written_is_refused_before_the_session(tmp_
     done = run_eva("run", "--sim", "--max-s", "600", "--report", tmp_path / where)
     assert done.returncode == 2, done.stderr
     assert says in done.stderr and "Traceback" not in done.stderr
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["term", "int"])
+def test_a_session_stopped_by_a_signal_ends_as_goodbye_with_its_report_and_recording(
+    tmp_path, signum
+):
+    """SIGTERM killed the simulated session at once, without a word; Ctrl-C left it with no
+    report and a recording without its end."""
+    from app.recording import read_recording
+
+    config = tmp_path / "eva.toml"
+    config.write_text('[speaker]\nkind = "transcript"\n[objects]\ndepth = "none"\n')
+    report, record = tmp_path / "report.json", tmp_path / "rec"
+    run = eva("run", "--sim", "--config", str(config), "--commands", "-", "--max-s", "300")
+    errors = tmp_path / "stderr.txt"
+    with errors.open("w") as stderr:
+        child = subprocess.Popen(
+            run + ["--report", str(report), "--record", str(record)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+        )
+    try:
+        lines: queue.Queue = queue.Queue()
+        seen: list[str] = []
+        _lines_of(child.stdout, lines)
+        child.stdin.write("follow me\n")
+        child.stdin.flush()
+        _wait_for(lines, "Eva: OK, I will follow you.", seen)
+        child.send_signal(signum)
+        child.wait(timeout=GUARD_S)
+    finally:
+        child.kill()
+        child.wait()
+    err = errors.read_text()
+    assert child.returncode == 0, err
+    assert "Traceback" not in err
+    written = strict_json(report.read_text())
+    assert written["exit"] == "end" and written["transcript"][-1] == "Goodbye!"
+    assert read_recording(record).end_t > 0  # whole: it has its end
