@@ -261,7 +261,8 @@ def load_config(path: str | Path | None = None) -> Config:
         return config
     path = Path(path)
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
+        # utf-8-sig: the byte-order mark some editors write is no TOML (a command file takes it)
+        data = tomllib.loads(path.read_text(encoding="utf-8-sig"))
     except FileNotFoundError:
         raise ConfigError(f"config file {path}: does not exist") from None
     except (OSError, UnicodeDecodeError) as err:

@@ -142,3 +142,10 @@ def test_min_must_lie_below_max_and_the_message_names_both():
 def test_a_numeric_choice_is_named_not_a_type_error():
     with pytest.raises(ConfigError, match=r"head\.protocol = 3 is not one of 1\.0, 2\.0"):
         set_value(Config(), "head.protocol", 3)
+
+
+def test_a_file_that_begins_with_a_byte_order_mark_is_read(tmp_path):
+    """Some editors write one; it was 'not valid TOML (Invalid statement at line 1)'."""
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf[camera]\nwidth = 320\n")
+    assert load_config(path).camera.width == 320
