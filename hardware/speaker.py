@@ -169,7 +169,7 @@ class EspeakSpeaker:
             _, err = self._process.communicate(text.encode("utf-8", "replace"))
             returncode = self._process.returncode
         except OSError as error:
-            self._report_failure(str(error))
+            self._report_failure(str(error), text)
             return
         finally:
             self._process = None
@@ -179,20 +179,22 @@ class EspeakSpeaker:
         lines = err.decode("utf-8", "replace").splitlines()
         errors = [line for line in lines if line.lower().startswith("error")]
         if returncode != 0 or errors:
-            self._report_failure((errors or lines or [f"exit status {returncode}"])[-1])
+            self._report_failure((errors or lines or [f"exit status {returncode}"])[-1], text)
 
-    def _report_failure(self, cause: str) -> None:
-        """Logs the first failure loudly and later ones quietly: the app keeps talking to itself."""
+    def _report_failure(self, cause: str, text: str) -> None:
+        """Logs the first failure loudly and later ones quietly, and prints each sentence
+        not said: on a machine without sound the answers were lost."""
         if self._failure_logged:
             log.debug("%s: failed again: %s", self.name, cause)
-            return
-        self._failure_logged = True
-        log.error(
-            "%s: could not speak (%s); carrying on without sound "
-            '(check the audio device, or set speaker = "transcript")',
-            self.name,
-            cause,
-        )
+        else:
+            self._failure_logged = True
+            log.error(
+                "%s: could not speak (%s); carrying on without sound, the answers printed "
+                '(check the audio device, or set speaker = "transcript")',
+                self.name,
+                cause,
+            )
+        print(f"Eva: {text}", flush=True)
 
 
 def espeak_command(program: str, voice: str, rate: int) -> list[str]:

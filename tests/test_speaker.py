@@ -130,7 +130,7 @@ def test_espeak_gets_text_on_stdin_not_in_arguments(tmp_path):
     assert (tmp_path / "stdin").read_text(encoding="utf-8") == "-v xx José"
 
 
-def test_espeak_failure_is_logged_once_and_speaking_goes_on(tmp_path, caplog):
+def test_espeak_failure_is_logged_once_and_speaking_goes_on(tmp_path, caplog, capsys):
     # Like espeak-ng without a sound card: exit status 0, complaint on stderr.
     program = fake_program(
         tmp_path / "bin",
@@ -150,6 +150,8 @@ def test_espeak_failure_is_logged_once_and_speaking_goes_on(tmp_path, caplog):
     assert "No such file or directory" in errors[0].getMessage()
     assert (tmp_path / "heard").read_text() == "One.Two."
     assert speaker.transcript == ["One.", "Two."]
+    # Not said, so printed: on a machine without sound the answers were lost.
+    assert capsys.readouterr().out == "Eva: One.\nEva: Two.\n"
 
 
 def test_espeak_nonzero_exit_is_logged(tmp_path, caplog):
