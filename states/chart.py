@@ -17,6 +17,7 @@ from dataclasses import replace
 
 from statemachine import State, StateChart
 
+from facedb import FaceDBError
 from hardware.protocols import DeviceError, HeadPose
 from speech.utterance import Intent
 from states.activities import BUILDERS
@@ -149,9 +150,21 @@ class EvaChart(StateChart):
             self.reply, self.next_state = reply_for(intent, self.busy, language, last, knows)
             if self.next_state == "confirm":
                 self.question_about = self.slots["person"]
+            if self.next_state == "learn_person" and people is not None:
+                self._refuse_a_bad_new_name(self.slots.get("person", ""))
         self.look_goal = None
         if intent is not None and intent.name in ("look", "sleep"):
             self.look_goal = LOOK_POSES[intent.slots.get("direction", intent.name)]
+
+    def _refuse_a_bad_new_name(self, name: str) -> None:
+        """A name the database would refuse is refused now, before "Please look at me,
+        R2D2." and the whole time of looking (the activity checks it again)."""
+        if not name or self.robot.people.knows(name):
+            return
+        try:
+            self.robot.people.db.new_name(name)
+        except FaceDBError as err:
+            self.reply, self.next_state = say(self.robot.language, "bad_name", error=err), "main"
 
     def ask_again(self) -> None:
         self.reply = say(self.robot.language, "not_understood")

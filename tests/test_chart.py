@@ -211,6 +211,16 @@ def test_stop_during_learn_person_adds_nobody(image_folder, tmp_path):
     assert robot.people.names() == []
 
 
+def test_a_name_eva_cannot_take_is_refused_before_it_looks(image_folder, tmp_path):
+    """It said "Please look at me, R2D2." and refused the name only after looking."""
+    robot = make_robot_with_people(image_folder, tmp_path)
+    chart = EvaChart(robot)
+    say(chart, "learn person R2D2")
+    assert chart.state_id == "main" and "learn_person" not in chart.visited
+    assert robot.speaker.transcript[-1].startswith("I cannot take that name:")
+    assert robot.people.names() == []
+
+
 def test_who_am_i_without_a_face_says_so(image_folder, tmp_path):
     robot = make_robot_with_people(image_folder, tmp_path)
     chart = EvaChart(robot)
