@@ -137,6 +137,15 @@ def test_stdin_lines_run_in_order_timed_ones_at_their_time_or_at_once():
     assert texts(250.0) == [] and typed.exhausted and typed.last_t == 250.0
 
 
+def _piped(command: list[str], errors) -> subprocess.Popen:
+    """`command` with a pipe to its stdin, its stdout read as text, its stderr to `errors`
+    (a file: a pipe nobody reads could fill and stall the child)."""
+    with errors.open("w") as stderr:
+        return subprocess.Popen(
+            command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr, text=True
+        )
+
+
 def _lines_of(stream, into: queue.Queue) -> threading.Thread:
     def read() -> None:
         for line in stream:
@@ -164,14 +173,7 @@ def _wait_for(lines: queue.Queue, wanted: str, seen: list[str]) -> None:
 
 def test_piped_commands_run_as_they_arrive_not_when_the_pipe_closes(tmp_path, transcript):
     errors = tmp_path / "stderr.txt"
-    with errors.open("w") as stderr:
-        eva_run = subprocess.Popen(
-            eva("run", "--sim", "--commands", "-", "--config", transcript),
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=stderr,
-            text=True,
-        )
+    eva_run = _piped(eva("run", "--sim", "--commands", "-", "--config", transcript), errors)
     try:
         lines: queue.Queue = queue.Queue()
         reader = _lines_of(eva_run.stdout, lines)
@@ -265,14 +267,7 @@ def test_a_session_stopped_by_a_signal_ends_as_goodbye_with_its_report_and_recor
     report, record = tmp_path / "report.json", tmp_path / "rec"
     run = eva("run", "--sim", "--config", str(config), "--commands", "-", "--max-s", "300")
     errors = tmp_path / "stderr.txt"
-    with errors.open("w") as stderr:
-        child = subprocess.Popen(
-            run + ["--report", str(report), "--record", str(record)],
-            stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE,
-            stderr=stderr,
-            text=True,
-        )
+    child = _piped(run + ["--report", str(report), "--record", str(record)], errors)
     try:
         lines: queue.Queue = queue.Queue()
         seen: list[str] = []
