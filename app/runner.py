@@ -202,7 +202,7 @@ def _start_ros(config: Config, options: RunOptions, robot):
 
 def _check_writable(path: Path) -> None:
     """Refuse a report path now that would fail only after the whole session."""
-    folder = path.parent if str(path.parent) else Path(".")
+    folder = path.parent  # "." for a bare file name
     if path.is_dir():
         raise ValueError(f"--report {path}: is a folder; name the file to write")
     if not folder.is_dir():

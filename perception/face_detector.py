@@ -53,11 +53,9 @@ class FaceDetector:
             raise ValueError(f"face cascade {self.cascade!r}: no file {path} (known: {known})")
         try:
             classifier = cv2.CascadeClassifier(str(path))
-        except (cv2.error, SystemError):  # a file that is no XML (OpenCV's parser threw)
-            raise ValueError(
-                f"face cascade {self.cascade!r}: {path} is not a cascade file"
-            ) from None
-        if classifier.empty():
+        except (cv2.error, SystemError):  # a file that is no XML: OpenCV's parser threw
+            classifier = None
+        if classifier is None or classifier.empty():
             raise ValueError(f"face cascade {self.cascade!r}: {path} is not a cascade file")
         self._classifier = classifier
 
