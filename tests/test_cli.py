@@ -182,3 +182,19 @@ def test_choices_written_out_in_the_parser_agree_with_their_modules():
     assert objects.STRETCHES == STRETCHES
     assert objects.POSES == ViewSettings.poses
     assert speech.LANGUAGES == LANGUAGES
+
+
+def test_main_called_in_process_leaves_the_callers_sigterm_handler(capsys):
+    """main() takes SIGTERM as Ctrl-C while it runs; a caller (a test run, a script) gets
+    its own handler back."""
+    import signal
+
+    def mine(signum, frame):
+        pass
+
+    before = signal.signal(signal.SIGTERM, mine)
+    try:
+        assert main(["config", "show"]) == 0
+        assert signal.getsignal(signal.SIGTERM) is mine
+    finally:
+        signal.signal(signal.SIGTERM, before)
