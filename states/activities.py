@@ -10,7 +10,6 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable, Mapping
 
-from facedb import FaceDBError
 from hardware.frame_feed import Subscription
 from hardware.protocols import DeviceError
 from states.background_model import ModelNotReady
@@ -95,11 +94,9 @@ def learn(robot: Robot, frames: Subscription, slots: Mapping[str, str]) -> Run:
         if not name:
             return say(language, "ask_name")
         merge = people.knows(name)
-        if not merge:
-            try:
-                people.db.new_name(name)  # a new name: one script, no look-alike of a known one
-            except FaceDBError as err:
-                return say(language, "bad_name", error=err)
+        refused = people.refusal(name)  # a new name: one script, no look-alike of a known one
+        if refused is not None:
+            return say(language, "bad_name", error=refused)
         job = f"learning {name}'s face"
         progress = None
         if robot.on_job is not None:

@@ -17,7 +17,6 @@ from dataclasses import replace
 
 from statemachine import State, StateChart
 
-from facedb import FaceDBError
 from hardware.protocols import DeviceError, HeadPose
 from speech.utterance import Intent
 from states.activities import BUILDERS
@@ -159,12 +158,10 @@ class EvaChart(StateChart):
     def _refuse_a_bad_new_name(self, name: str) -> None:
         """A name the database would refuse is refused now, before "Please look at me,
         R2D2." and the whole time of looking (the activity checks it again)."""
-        if not name or self.robot.people.knows(name):
-            return
-        try:
-            self.robot.people.db.new_name(name)
-        except FaceDBError as err:
-            self.reply, self.next_state = say(self.robot.language, "bad_name", error=err), "main"
+        refused = self.robot.people.refusal(name) if name else None
+        if refused is not None:
+            self.reply = say(self.robot.language, "bad_name", error=refused)
+            self.next_state = "main"
 
     def ask_again(self) -> None:
         self.reply = say(self.robot.language, "not_understood")

@@ -48,6 +48,17 @@ class People:
         except FaceDBError:  # no name at all ("R2D2"): nobody has it
             return None
 
+    def refusal(self, name: str) -> FaceDBError | None:
+        """Why `name` cannot be a new person's (no name, or like a known one's); None when
+        it can, or when it is a known person's (learning them again is asked first)."""
+        if self.knows(name):
+            return None
+        try:
+            self.db.new_name(name)
+        except FaceDBError as err:
+            return err
+        return None
+
     def learned(self, recognizer: FaceRecognizer | None) -> None:
         if recognizer is not None:
             with self._lock:
