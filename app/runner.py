@@ -130,7 +130,7 @@ def run_session(config: Config, options: RunOptions, schedule=None) -> tuple[int
     for problem in chart.problems:
         print(f"eva: {problem}", file=sys.stderr)
     if report["exit"] != "end":
-        print("eva: could not start; see the messages above", file=sys.stderr)
+        print(f"eva: {EXIT_SAYS[report['exit']]}; see the messages above", file=sys.stderr)
         return EXIT_FAILED, report
     return EXIT_OK, report
 
@@ -231,13 +231,23 @@ def _start_dashboard(config: Config, options: RunOptions, board=None):
     return board, dashboard
 
 
+# A session's report says how it ended: "end" (goodbye), or why not.
+EXIT_SAYS = {"start_failed": "could not start", "stopped": "stopped before the session ended"}
+
+
+def _exit_of(started: bool, ended: bool) -> str:
+    if not started:
+        return "start_failed"
+    return "end" if ended else "stopped"
+
+
 def make_report(session: Session, chart, wall_s: float) -> dict:
     started = "main" in chart.visited
     report = {
         "states": chart.visited,
         "commands": session.log.commands,
         "preempt_ms": round(max(session.log.preempt_ms), 2) if session.log.preempt_ms else None,
-        "exit": "end" if started and chart.is_terminated else "start_failed",
+        "exit": _exit_of(started, chart.is_terminated),
         "problems": chart.problems,
         "transcript": list(getattr(session.robot.speaker, "transcript", [])),
         "wall_s": round(wall_s, 2),

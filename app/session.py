@@ -23,6 +23,7 @@ from app.preload import preload_in_background
 from app.recording import Recorder, truth_dict
 from app.report import FollowMeter, PeopleMeter
 from app.status import Person, StatusBoard, thumbnail
+from app.stop_request import StopRequest
 from hardware.protocols import Frame, HeadPose
 from speech.command_file import TimedCommand
 from speech.commands import CommandLanguage
@@ -75,6 +76,7 @@ class Session:
         self.video = video
         self.max_s = max_s
         self.log = SessionLog()
+        self.stop = StopRequest()
         self._names: tuple[str, ...] | None = None  # None: not looked up yet
         self._objects: tuple[str, ...] = ()  # the object model's classes, once it is loaded
         self._listening_key: tuple | None = None
@@ -218,6 +220,11 @@ class Session:
             if not self.chart.is_terminated:
                 self.deliver(now, TimedCommand(now, "goodbye", 0))
 
+    def _take_stop_request(self, t: float) -> None:
+        """Ctrl-C or SIGTERM since the last frame: goodbye, as if it had been said."""
+        if self.stop.requested and not self.chart.is_terminated:
+            self.deliver(t, TimedCommand(None, "goodbye", 0))
+
     def _close_status(self) -> None:
         if self.status is not None:
             self.status.state(self.chart.state_id)
@@ -248,14 +255,15 @@ class LockstepSession(Session):
         raise NotImplementedError
 
     def run(self) -> EvaChart:
-        self.chart = chart = EvaChart(self.robot)
-        if not chart.is_terminated:  # start failed: the devices are released already
-            self._listening()  # the grammar and the dashboard know who is enrolled
-        try:
-            self._frames_until_the_end(chart)
-        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: end as goodbye would, report and all
-            if not chart.is_terminated:
-                self.deliver(self.now(), TimedCommand(None, "goodbye", 0))
+        with self.stop:
+            self.chart = chart = EvaChart(self.robot)
+            if not chart.is_terminated:  # start failed: the devices are released already
+                self._listening()  # the grammar and the dashboard know who is enrolled
+            try:
+                self._frames_until_the_end(chart)
+            except KeyboardInterrupt:  # a second Ctrl-C or SIGTERM: end now, report and all
+                if not chart.is_terminated:
+                    self.deliver(self.now(), TimedCommand(None, "goodbye", 0))
         self._finish()
         if self.recorder is not None:
             self.recorder.close(self.now())
@@ -266,6 +274,7 @@ class LockstepSession(Session):
         following = False
         while not chart.is_terminated:
             self._deliver_due(self.now())
+            self._take_stop_request(self.now())
             if chart.is_terminated:
                 break
             captured = self._capture()
@@ -361,6 +370,10 @@ class LiveSession(Session):
         self._last_pose = step.pose
 
     def run(self) -> EvaChart:
+        with self.stop:
+            return self._run()
+
+    def _run(self) -> EvaChart:
         t0 = time.monotonic()
         self.chart = chart = EvaChart(self.robot)
         if not chart.is_terminated:  # start failed: the devices are released already
@@ -374,10 +387,11 @@ class LiveSession(Session):
         try:
             while not chart.is_terminated:
                 self._deliver_due(time.monotonic() - t0)
+                self._take_stop_request(time.monotonic() - t0)
                 if capture.error is not None and not chart.is_terminated:
                     self.deliver(time.monotonic() - t0, TimedCommand(None, "goodbye", 0))
                 time.sleep(0.01)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt:  # a second Ctrl-C or SIGTERM: end now
             if not chart.is_terminated:
                 self.deliver(time.monotonic() - t0, TimedCommand(None, "goodbye", 0))
         finally:

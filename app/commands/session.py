@@ -135,7 +135,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from app.replay import replay
-    from app.runner import make_report
+    from app.runner import EXIT_SAYS, make_report
 
     started = time.perf_counter()
     session = replay(args.folder, args.data_dir)
@@ -147,8 +147,10 @@ def _replay(args: argparse.Namespace) -> int:
         print(text)
     for problem in session.chart.problems:
         print(f"eva: {problem}", file=sys.stderr)
-    if report["exit"] != "end":  # as `eva run`: a session that could not start is a failure
-        print("eva: the replay could not start; see the messages above", file=sys.stderr)
+    if report["exit"] != "end":  # as `eva run`: a session that did not end well is a failure
+        print(
+            f"eva: the replay {EXIT_SAYS[report['exit']]}; see the messages above", file=sys.stderr
+        )
         return 2
     return 0
 

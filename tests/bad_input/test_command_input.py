@@ -254,18 +254,30 @@ def test_a_report_path_that_cannot_be_written_is_refused_before_the_session(tmp_
     assert says in done.stderr and "Traceback" not in done.stderr
 
 
+@pytest.mark.parametrize("live", [False, True], ids=["sim", "live"])
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT], ids=["term", "int"])
 def test_a_session_stopped_by_a_signal_ends_as_goodbye_with_its_report_and_recording(
-    tmp_path, signum
+    tmp_path, signum, live
 ):
     """SIGTERM killed the simulated session at once, without a word; Ctrl-C left it with no
-    report and a recording without its end."""
+    report and a recording without its end. Live: a camera reading an image folder."""
+    import cv2
+    import numpy as np
+
     from app.recording import read_recording
 
     config = tmp_path / "eva.toml"
     config.write_text('[speaker]\nkind = "transcript"\n[objects]\ndepth = "none"\n')
+    where = ["--sim"]
+    if live:
+        folder = tmp_path / "frames"
+        folder.mkdir()
+        for i in range(600):  # 20 s at 30 Hz: the signal comes first
+            cv2.imwrite(str(folder / f"{i:04d}.png"), np.full((120, 160, 3), i % 255, np.uint8))
+        config.write_text(config.read_text() + f'[camera]\nsource = "{folder}"\n')
+        where = []
     report, record = tmp_path / "report.json", tmp_path / "rec"
-    run = eva("run", "--sim", "--config", str(config), "--commands", "-", "--max-s", "300")
+    run = eva("run", *where, "--config", str(config), "--commands", "-", "--max-s", "300")
     errors = tmp_path / "stderr.txt"
     child = _piped(run + ["--report", str(report), "--record", str(record)], errors)
     try:
