@@ -115,6 +115,8 @@ def run_demo(config: Config, options: RunOptions, spoken: bool = True) -> int:
         )
         code, report = run_session(config, options, schedule=schedule)
         schedule = schedule.result()
+    if report["exit"] == "start_failed":  # nothing to sum up; the messages above say why
+        return code
     follow = report.get("follow", {})
     centred = follow.get("centred_fraction")  # None: no following frame had the face in reach
     centred = "-" if centred is None else f"{centred:.1%}"

@@ -4,13 +4,18 @@ amber with its label), the state and the last command."""
 
 from __future__ import annotations
 
+import logging
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
 
 from perception.geometry import Box
 from states.follow_face import FollowStep
+
+log = logging.getLogger(__name__)
 
 GREEN = (0, 200, 0)
 RED = (0, 0, 255)
@@ -99,12 +104,18 @@ def _text(image: np.ndarray, text: str, origin: tuple[int, int]) -> None:
 
 
 class VideoSink:
-    """Writes annotated frames to an .mp4 (or .avi) file; the format is chosen by suffix."""
+    """Writes annotated frames to an .mp4 (or .avi) file; the format is chosen by suffix.
+
+    The frames go to a `.part` file beside it, put in the file's place at `close`: a
+    session that never got to a frame (Ctrl-C at start, a device missing) leaves the
+    video of an earlier run as it was, not an empty file in its place."""
 
     def __init__(self, path: str, fps: float, size: tuple[int, int]):
         fourcc = cv2.VideoWriter_fourcc(*("MJPG" if path.lower().endswith(".avi") else "mp4v"))
         self.path = path
-        self._writer = cv2.VideoWriter(path, fourcc, fps, size)
+        target = Path(path)
+        self._part = target.with_name(f"{target.stem}.part{target.suffix}")
+        self._writer = cv2.VideoWriter(str(self._part), fourcc, fps, size)
         if not self._writer.isOpened():
             raise OSError(f"cannot write video {path} (try a .mp4 or .avi name)")
         self.frames = 0
@@ -115,3 +126,8 @@ class VideoSink:
 
     def close(self) -> None:
         self._writer.release()
+        if self.frames:
+            os.replace(self._part, self.path)
+            return
+        self._part.unlink(missing_ok=True)
+        log.warning("no frame was filmed: %s not written", self.path)

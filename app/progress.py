@@ -40,10 +40,10 @@ class TerminalBar:
             bar.set_postfix_str(what, refresh=False)
         bar.refresh()
 
-    def finish(self) -> None:
-        """The job ended: a bar that was drawn is filled and closed."""
+    def finish(self, done: bool = True) -> None:
+        """The job ended: a bar that was drawn is filled (or, not `done`, left) and closed."""
         if self._bar is not None:
-            if self._bar.total:
+            if done and self._bar.total:
                 self._bar.n = self._bar.total
                 self._bar.set_postfix_str("done", refresh=False)
             self._bar.close()

@@ -153,7 +153,7 @@ def _prepare_objects(robot, board, background: bool) -> None:
             if board is not None:
                 board.job(job, done, total, what)
             return
-        bar.finish()
+        bar.finish(done=not objects.given_up)
         if board is not None:
             board.job_done(job)
         if objects.error is not None and background:

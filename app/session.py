@@ -76,7 +76,7 @@ class Session:
         self.video = video
         self.max_s = max_s
         self.log = SessionLog()
-        self.stop = StopRequest()
+        self.stop = StopRequest(on_request=self._give_up_waiting)
         self._names: tuple[str, ...] | None = None  # None: not looked up yet
         self._objects: tuple[str, ...] = ()  # the object model's classes, once it is loaded
         self._listening_key: tuple | None = None
@@ -219,6 +219,11 @@ class Session:
         if ran_out or too_long:
             if not self.chart.is_terminated:
                 self.deliver(now, TimedCommand(now, "goodbye", 0))
+
+    def _give_up_waiting(self) -> None:
+        """Ctrl-C while the start waits for the object model: the start fails at once."""
+        if self.robot.objects is not None:
+            self.robot.objects.give_up()
 
     def _take_stop_request(self, t: float) -> None:
         """Ctrl-C or SIGTERM since the last frame: goodbye, as if it had been said."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import signal
 import threading
+from collections.abc import Callable
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -23,8 +24,11 @@ class StopRequest:
     Only the main thread can take signals; a session run on another thread (a test, a
     script) keeps the handlers it found and is stopped as before."""
 
-    def __init__(self) -> None:
+    def __init__(self, on_request: Callable[[], None] | None = None) -> None:
+        """`on_request()` is called on the first signal, from the handler: it ends a wait
+        the loop is stuck in (the object model at start), so it only sets an event."""
         self.signum: int | None = None
+        self._on_request = on_request
         self._previous: dict[int, object] = {}
 
     @property
@@ -45,6 +49,8 @@ class StopRequest:
     def _take(self, signum: int, frame) -> None:
         if self.signum is None:
             self.signum = signum
+            if self._on_request is not None:
+                self._on_request()
             return
         previous = self._previous.get(signum)
         if callable(previous):  # the second signal: what it did before the session (cli's)

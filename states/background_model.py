@@ -13,6 +13,8 @@ from __future__ import annotations
 import threading
 from collections.abc import Callable
 
+# A foreground wait looks this often whether it was given up (Ctrl-C at start).
+GIVE_UP_POLL_S = 0.1
 # progress(done, total, what): `what` names the step just begun ("mug_1", "loading ...")
 Progress = Callable[[int, int, str], None]
 
@@ -26,6 +28,15 @@ class ModelNotReady(RuntimeError):
         super().__init__(f"the object model is still being prepared{share}")
 
 
+class WaitGivenUp(RuntimeError):
+    """Ctrl-C while the session's start waited for the model: the start fails at once
+    (the loading goes on in its daemon thread, and ends with the process)."""
+
+    def __init__(self, done: int, total: int):
+        share = f" ({done} of {total} steps done)" if total else ""
+        super().__init__(f"stopped before it was ready{share}")
+
+
 class BackgroundModel:
     """`load(progress)` run once, in a daemon thread; watchers hear its progress and end."""
 
@@ -34,6 +45,7 @@ class BackgroundModel:
         self.background = background
         self._lock = threading.Lock()
         self._done = threading.Event()
+        self._given_up = threading.Event()
         self._thread: threading.Thread | None = None
         self._model: object | None = None
         self._error: Exception | None = None
@@ -54,7 +66,18 @@ class BackgroundModel:
             self._thread = threading.Thread(target=self._run, name="object-model", daemon=True)
             self._thread.start()
         if not self.background:
-            self._done.wait()
+            while not self._done.wait(GIVE_UP_POLL_S):
+                if self._given_up.is_set():
+                    self._tell(True, last=True)  # the bar ends here, not after the exit
+                    raise WaitGivenUp(*self._progress[:2])
+
+    def give_up(self) -> None:
+        """End a foreground wait in `start` (from a signal handler: only sets an event)."""
+        self._given_up.set()
+
+    @property
+    def given_up(self) -> bool:
+        return self._given_up.is_set()
 
     def model(self) -> object:
         """The model; ModelNotReady while it is made; the loading's own error if it failed."""
@@ -88,9 +111,12 @@ class BackgroundModel:
         self._progress = (done, total, what)
         self._tell(False)
 
-    def _tell(self, finished: bool) -> None:
+    def _tell(self, finished: bool, last: bool = False) -> None:
+        """Every watcher hears the progress; `last`: for the last time (they are dropped)."""
         with self._lock:
             watchers = list(self._watchers)
+            if last:
+                self._watchers.clear()
         done, total, what = self._progress
         for watcher in watchers:
             watcher(done, total, what, finished)

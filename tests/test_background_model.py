@@ -5,6 +5,8 @@ and `eva demo --dashboard` serves its camera and chart while the model still tra
 from __future__ import annotations
 
 import json
+import os
+import signal
 import threading
 import time
 import urllib.request
@@ -21,7 +23,7 @@ from app.schedule import CommandSchedule
 from app.session import SimulatedSession
 from perception.object_classifier import ModelError
 from speech.command_file import TimedCommand
-from states.background_model import BackgroundModel, ModelNotReady
+from states.background_model import BackgroundModel, ModelNotReady, WaitGivenUp
 
 
 def gated(result, gate: threading.Event, steps: int = 3):
@@ -73,6 +75,33 @@ def test_a_session_nobody_watches_waits_for_the_model_at_start():
     model = BackgroundModel(lambda progress: time.sleep(0.3) or "ready")
     model.start()
     assert model.loaded() == "ready"
+
+
+def test_a_wait_at_start_given_up_ends_at_once_and_its_watchers_hear_no_more():
+    gate, heard = threading.Event(), []
+    model = BackgroundModel(gated("the model", gate))  # waited for at start
+    model.watch(lambda done, total, what, finished: heard.append((done, finished)))
+    threading.Timer(0.3, model.give_up).start()
+    with pytest.raises(WaitGivenUp, match=r"stopped before it was ready \(0 of 3 steps"):
+        model.start()
+    assert model.given_up and heard[-1] == (0, True)
+    told = len(heard)
+    gate.set()  # the loading goes on, and ends, unheard
+    assert model.wait(10) and len(heard) == told
+
+
+def test_ctrl_c_while_the_start_waits_for_the_model_fails_the_start_at_once(tmp_path):
+    """The first Ctrl-C of a session only asks it to stop between frames; the start's wait
+    for a model that trains (a minute on first use) had no frame to stop at."""
+    gate = threading.Event()
+    objects = BackgroundModel(gated("never used", gate))
+    threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
+    try:
+        transcript, chart = _simulated(tmp_path, objects, [(1.0, "goodbye")])
+    finally:
+        gate.set()
+    assert "main" not in chart.visited and chart.is_terminated
+    assert chart.problems == ["object model: stopped before it was ready (0 of 3 steps done)"]
 
 
 def _simulated(tmp_path, objects: BackgroundModel, script: list[tuple[float, str]]):

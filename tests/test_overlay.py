@@ -75,3 +75,24 @@ def test_text_that_is_no_ascii_or_no_character_is_drawn_in_a_child_without_a_cra
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     assert int(done.stdout) == 255  # the letters were drawn
+
+
+def test_a_video_goes_in_its_place_at_close_and_one_with_no_frame_leaves_the_old_one(tmp_path):
+    """Stopped before its first frame (Ctrl-C at start), a session left an unreadable
+    257-byte file where the last run's video was."""
+    from app.overlay import VideoSink
+
+    path = tmp_path / "demo.mp4"
+    path.write_bytes(b"the last run's video")
+    VideoSink(str(path), 30.0, (64, 48)).close()
+    assert path.read_bytes() == b"the last run's video"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demo.mp4"]
+    video = VideoSink(str(path), 30.0, (64, 48))
+    for i in range(5):
+        video.write(np.full((48, 64, 3), 40 * i, np.uint8))
+    assert path.read_bytes() == b"the last run's video"  # until it is whole
+    video.close()
+    capture = cv2.VideoCapture(str(path))
+    assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 5
+    capture.release()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demo.mp4"]

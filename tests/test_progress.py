@@ -24,6 +24,15 @@ def test_the_bar_counts_the_steps_names_the_last_and_fills_at_the_end():
     assert out.getvalue().rstrip().endswith("done]") and "4/4" in out.getvalue()
 
 
+def test_a_job_given_up_leaves_its_bar_where_it_was_and_ends_the_line():
+    out = io.StringIO()
+    bar = TerminalBar("training", unit="mesh", stream=out)
+    bar(2, 4, "bowl-1")
+    bar.finish(done=False)
+    assert "4/4" not in out.getvalue() and "done]" not in out.getvalue()
+    assert out.getvalue().endswith("\n") and "2/4" in out.getvalue().splitlines()[-1]
+
+
 def test_a_job_that_never_reports_draws_no_bar():
     out = io.StringIO()
     TerminalBar("loading", stream=out).finish()

@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import threading
+import time
 
 import pytest
 from eva_cli import peak_memory, run_eva, strict_json
@@ -298,3 +299,30 @@ def test_a_session_stopped_by_a_signal_ends_as_goodbye_with_its_report_and_recor
     written = strict_json(report.read_text())
     assert written["exit"] == "end" and written["transcript"][-1] == "Goodbye!"
     assert read_recording(record).end_t > 0  # whole: it has its end
+
+
+def test_ctrl_c_while_the_demo_trains_its_object_model_stops_it_at_once(tmp_path):
+    """The first Ctrl-C of a session asks it to stop between frames; while the start waits
+    for the model a first run trains (13 s here) there was none, so nothing happened until
+    the training ended. Now the start fails at once, says so, and leaves the video of the
+    last run in place (it put a frameless file there)."""
+    video = tmp_path / "demo.mp4"
+    video.write_bytes(b"the last run's video")
+    errors = tmp_path / "stderr.txt"
+    run = eva("demo", "--typed", "--data-dir", str(tmp_path / "data"), "--video", str(video))
+    child = _piped(run, errors)
+    try:
+        while "preparing the object model" not in errors.read_text(errors="replace"):
+            assert child.poll() is None, errors.read_text()
+            time.sleep(0.05)
+        child.send_signal(signal.SIGINT)
+        child.communicate(timeout=GUARD_S)
+    finally:
+        child.kill()
+        child.wait()
+    err = errors.read_text(errors="replace")
+    assert child.returncode == 2 and "Traceback" not in err
+    assert "eva: object model: stopped before it was ready" in err
+    assert "demo: face centred" not in err  # no figures of a session that never began
+    assert video.read_bytes() == b"the last run's video"
+    assert "done]" not in err  # the bar was left as it stood, the training not waited for
