@@ -175,6 +175,20 @@ def test_cloud_of_one_plane_is_no_object(tmp_path, capsys, trained):
     assert code == 0 and out.strip().rstrip(".") == "I can't find an object in front of me"
 
 
+@pytest.mark.parametrize("command", ["classify", "segment", "esf"])
+def test_a_cloud_with_no_measured_point_is_refused_naming_the_file(tmp_path, capsys, command):
+    """classify answered "I can't find an object" (exit 0) as if it had looked."""
+    write_pcd(Cloud(np.full((50, 3), np.nan, np.float32)), tmp_path / "blind.pcd")
+    code, _, err = run(capsys, "objects", command, str(tmp_path / "blind.pcd"))
+    assert code == 2 and "blind.pcd: the cloud has no measured point" in err
+
+
+def test_too_few_points_for_esf_names_the_file(tmp_path, capsys):
+    write_pcd(Cloud(np.array([[0, 0, 1], [0, 1, 1]], np.float32)), tmp_path / "two.pcd")
+    code, _, err = run(capsys, "objects", "esf", str(tmp_path / "two.pcd"))
+    assert code == 2 and "two.pcd: ESF needs at least 3 distinct finite points" in err
+
+
 def folder_with_unusable_files(root):
     """Two classes of two good meshes each, plus what `eva objects train` has to leave out:
     a text file named .obj, a truncated PLY, a file that is no mesh, an empty class."""

@@ -160,11 +160,21 @@ def _train(args: argparse.Namespace) -> int:
     return 0
 
 
-def _classify(args: argparse.Namespace) -> int:
+def _measured_cloud(path: str):
+    """The cloud in `path`, refused by name when not one point in it was measured: classify
+    answered "I can't find an object" as if it had looked, segment and ESF named no file."""
     from perception.pointcloud import read_cloud
+
+    cloud = read_cloud(path)
+    if not cloud.valid().any():
+        raise ValueError(f"{path}: the cloud has no measured point (none, or all NaN)")
+    return cloud
+
+
+def _classify(args: argparse.Namespace) -> int:
     from states.classify_object import classify_cloud
 
-    cloud = read_cloud(args.cloud)
+    cloud = _measured_cloud(args.cloud)
     answer = classify_cloud(cloud, object_model(args))
     if args.json:
         print(
@@ -185,10 +195,9 @@ def _classify(args: argparse.Namespace) -> int:
 def _segment(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from perception.pointcloud import read_cloud
     from perception.segmentation import object_in_front, segment
 
-    cloud = read_cloud(args.cloud)
+    cloud = _measured_cloud(args.cloud)
     result = segment(cloud)
     front = object_in_front(result)
     segments = [
@@ -214,12 +223,14 @@ def _segment(args: argparse.Namespace) -> int:
 
 def _esf(args: argparse.Namespace) -> int:
     from perception.esf import EsfSettings, esf
-    from perception.pointcloud import read_cloud
 
-    cloud = read_cloud(args.cloud).finite()
+    cloud = _measured_cloud(args.cloud).finite()
     warm_up_esf()
     start = time.perf_counter()
-    values = esf(cloud.points, EsfSettings(seed=args.seed))
+    try:
+        values = esf(cloud.points, EsfSettings(seed=args.seed))
+    except ValueError as err:  # too few distinct points: say of which file
+        raise ValueError(f"{args.cloud}: {err}") from err
     ms = (time.perf_counter() - start) * 1000
     if args.json:
         print(strict_json({"esf": values.tolist(), "points": len(cloud), "ms": ms}))
