@@ -136,6 +136,18 @@ def test_lone_words_and_words_not_allowed_now_are_no_command(whisper, tmp_path):
 
 
 @needs_espeak
+def test_a_one_word_command_of_three_tokens_can_pass_its_check(whisper, tmp_path):
+    """ " Pardon." is 3 tokens; its forced score was -inf, so the free transcription
+    ("Power them.") always beat it and Eva never heard it. Unpadded, this take's free
+    transcription is not "pardon", so the check is made."""
+    path = tmp_path / "pardon.wav"
+    subprocess.run(["espeak-ng", "-v", "en-us", "-s", "150", "-w", str(path), "pardon"], check=True)
+    intent, _ = heard(whisper, read_wav(path))
+    assert np.isfinite(whisper.last_["margin"]) and whisper.last_["margin"] != 0.0
+    assert intent is not None and intent.name == "again"
+
+
+@needs_espeak
 def test_a_name_enrolled_at_run_time_is_heard(whisper, tmp_path):
     samples = say(tmp_path, "follow Kasimir")
     whisper.set_language(english(["Anna", "Kasimir"]))
@@ -245,7 +257,11 @@ def test_a_one_word_command_is_checked_against_the_free_decoding(whisper):
 def test_forced_scores_rank_what_was_said_first(whisper):
     states, seconds = whisper.encoded(read_wav(REAL / "vinsis__stop__stop_6a27a9bf_nohash_0.wav"))
     stop, hammer = whisper._forced(states, "stop"), whisper._forced(states, "find the hammer")
-    assert stop > hammer + 10
+    assert np.isfinite(hammer) and stop > hammer + 10
+    # From 3 tokens on (" Halt.", " Pardon."), the old length gave -inf: a one-word command
+    # of 3 tokens was always beaten by the free transcription.
+    for said in ("halt", "pardon", "follow me", "learn person anna"):
+        assert -200.0 < whisper._forced(states, said) < stop, said
     free = whisper._nbest(states, seconds)[0]
     assert abs(free[0].logprob - stop) < 2.0  # the free decoding wrote about this
     key = whisper._interpreter.read("stop").key

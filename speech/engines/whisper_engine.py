@@ -294,7 +294,10 @@ class WhisperRecognizer:
             memory,
             [[*self._start, *ids]],
             beam_size=1,
-            max_length=len(self._start) + len(ids) + 2,
+            # CTranslate2 4.9 gives fewer logit rows than forced tokens + 1 at a tighter
+            # length once the text has 3 tokens (" Halt." was -inf); decoding ends at the
+            # end of text, so the slack costs nothing where the text is a whole sentence.
+            max_length=len(self._start) + 2 * len(ids) + 4,
             return_logits_vocab=True,
             suppress_blank=False,  # else the end of text is barred right after the prefix
         )[0]
