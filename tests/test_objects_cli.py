@@ -180,7 +180,7 @@ def test_a_cloud_with_no_measured_point_is_refused_naming_the_file(tmp_path, cap
     """classify answered "I can't find an object" (exit 0) as if it had looked."""
     write_pcd(Cloud(np.full((50, 3), np.nan, np.float32)), tmp_path / "blind.pcd")
     code, _, err = run(capsys, "objects", command, str(tmp_path / "blind.pcd"))
-    assert code == 2 and "blind.pcd: the cloud has no measured point" in err
+    assert code == 2 and "blind.pcd: the cloud has no measured points" in err
 
 
 def test_too_few_points_for_esf_names_the_file(tmp_path, capsys):

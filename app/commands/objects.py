@@ -167,7 +167,7 @@ def _measured_cloud(path: str):
 
     cloud = read_cloud(path)
     if not cloud.valid().any():
-        raise ValueError(f"{path}: the cloud has no measured point (none, or all NaN)")
+        raise ValueError(f"{path}: the cloud has no measured points (none, or all NaN)")
     return cloud
 
 

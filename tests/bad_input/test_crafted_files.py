@@ -555,7 +555,7 @@ def test_an_empty_cloud_is_read_and_then_said_to_hold_nothing(tmp_path, capsys):
     path = tmp_path / "none.pcd"
     path.write_text(PCD.replace("WIDTH 3", "WIDTH 0").replace("POINTS 3", "POINTS 0"))
     code, _, err = eva(capsys, "objects", "segment", path)
-    assert (code, err) == (2, "eva: cloud has 0 measured points: nothing to segment\n")
+    assert (code, err) == (2, f"eva: {path}: the cloud has no measured points (none, or all NaN)\n")
 
 
 def test_people_add_finds_the_face_of_a_large_photo_in_a_fraction_of_its_memory(tmp_path):
