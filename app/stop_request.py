@@ -38,6 +38,8 @@ class StopRequest:
     def __enter__(self) -> StopRequest:
         if threading.current_thread() is threading.main_thread():
             for signum in SIGNALS:
+                if signal.getsignal(signum) == signal.SIG_IGN:
+                    continue  # ignored by whoever started Eva (`eva run &` in a script)
                 self._previous[signum] = signal.signal(signum, self._take)
         return self
 

@@ -42,6 +42,18 @@ def mesh_dir(tmp_path_factory):
     return root
 
 
+@pytest.fixture
+def sigint_as_at_a_terminal():
+    """SIGINT raises KeyboardInterrupt during the test, as in a process started at a
+    terminal, even where the test run was started with SIGINT ignored (a script's
+    background job), which Eva, as Python does, leaves ignored."""
+    import signal
+
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield
+    signal.signal(signal.SIGINT, before)
+
+
 _exit_status = 0
 
 

@@ -90,6 +90,7 @@ def test_a_wait_at_start_given_up_ends_at_once_and_its_watchers_hear_no_more():
     assert model.wait(10) and len(heard) == told
 
 
+@pytest.mark.usefixtures("sigint_as_at_a_terminal")
 def test_ctrl_c_while_the_start_waits_for_the_model_fails_the_start_at_once(tmp_path):
     """The first Ctrl-C of a session only asks it to stop between frames; the start's wait
     for a model that trains (a minute on first use) had no frame to stop at."""

@@ -19,6 +19,7 @@ from speech.command_file import read_commands
 from speech.commands import english
 
 
+@pytest.mark.usefixtures("sigint_as_at_a_terminal")
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["int", "term"])
 def test_the_first_signal_asks_the_second_interrupts_and_the_handlers_come_back(signum):
     before = signal.getsignal(signum)
@@ -29,6 +30,20 @@ def test_the_first_signal_asks_the_second_interrupts_and_the_handlers_come_back(
         with pytest.raises(KeyboardInterrupt):
             os.kill(os.getpid(), signum)
     assert signal.getsignal(signum) is before
+
+
+def test_a_signal_ignored_by_whoever_started_eva_stays_ignored():
+    """As Python leaves SIGINT alone when it starts with SIGINT ignored (a job put in the
+    background by a script)."""
+    before = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with StopRequest() as stop:
+            assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+            os.kill(os.getpid(), signal.SIGINT)
+            assert not stop.requested
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def interrupted_session(at: int) -> tuple[dict, list[str], int]:
@@ -64,6 +79,7 @@ def interrupted_session(at: int) -> tuple[dict, list[str], int]:
     return make_report(session, chart, 0.0), built.robot.speaker.transcript, lines[0]
 
 
+@pytest.mark.usefixtures("sigint_as_at_a_terminal")
 def test_wherever_a_signal_lands_in_a_transition_the_session_ends_as_goodbye():
     """Raised as KeyboardInterrupt inside the chart's transition to "follow" (a state left,
     the next not entered, or the engine's lock held), the signal left the chart stuck: the

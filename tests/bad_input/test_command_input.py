@@ -143,8 +143,19 @@ def _piped(command: list[str], errors) -> subprocess.Popen:
     (a file: a pipe nobody reads could fill and stall the child)."""
     with errors.open("w") as stderr:
         return subprocess.Popen(
-            command, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=stderr, text=True
+            command,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=stderr,
+            text=True,
+            preexec_fn=_sigint_taken,
         )
+
+
+def _sigint_taken() -> None:
+    """In the child: SIGINT as a terminal's Ctrl-C, even where the test run was started
+    with it ignored (a job a script put in the background), which Eva would honour."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
 def _lines_of(stream, into: queue.Queue) -> threading.Thread:
