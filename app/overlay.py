@@ -114,6 +114,8 @@ class VideoSink:
         fourcc = cv2.VideoWriter_fourcc(*("MJPG" if path.lower().endswith(".avi") else "mp4v"))
         self.path = path
         target = Path(path)
+        if target.is_dir():  # found now, not after the whole session, at the move
+            raise OSError(f"cannot write video {path}: it is a folder; name the file")
         self._part = target.with_name(f"{target.stem}.part{target.suffix}")
         self._writer = cv2.VideoWriter(str(self._part), fourcc, fps, size)
         if not self._writer.isOpened():

@@ -96,3 +96,16 @@ def test_a_video_goes_in_its_place_at_close_and_one_with_no_frame_leaves_the_old
     assert int(capture.get(cv2.CAP_PROP_FRAME_COUNT)) == 5
     capture.release()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["demo.mp4"]
+
+
+def test_a_folder_at_the_videos_path_is_refused_before_any_frame(tmp_path):
+    """With the frames going to a .part file beside it, the folder was found only at the
+    move into its place, after the whole session, as a traceback."""
+    import pytest
+
+    from app.overlay import VideoSink
+
+    (tmp_path / "demo.mp4").mkdir()
+    with pytest.raises(OSError, match="demo.mp4: it is a folder"):
+        VideoSink(str(tmp_path / "demo.mp4"), 30.0, (64, 48))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["demo.mp4"]
