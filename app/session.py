@@ -217,8 +217,7 @@ class Session:
         ran_out = self.schedule.exhausted and lingered and self.status is None
         too_long = self.max_s is not None and now >= self.max_s
         if ran_out or too_long:
-            if not self.chart.is_terminated:
-                self.deliver(now, TimedCommand(now, "goodbye", 0))
+            self._goodbye(now)
 
     def _give_up_waiting(self) -> None:
         """Ctrl-C while the start waits for the object model: the start fails at once."""
@@ -227,7 +226,13 @@ class Session:
 
     def _take_stop_request(self, t: float) -> None:
         """Ctrl-C or SIGTERM since the last frame: goodbye, as if it had been said."""
-        if self.stop.requested and not self.chart.is_terminated:
+        if self.stop.requested:
+            self._goodbye(t)
+
+    def _goodbye(self, t: float) -> None:
+        """Goodbye at session time `t`, as if said, unless the chart has ended already:
+        how a session ends without one (time up, Ctrl-C, the camera gone)."""
+        if not self.chart.is_terminated:
             self.deliver(t, TimedCommand(None, "goodbye", 0))
 
     def _close_status(self) -> None:
@@ -267,8 +272,7 @@ class LockstepSession(Session):
             try:
                 self._frames_until_the_end(chart)
             except KeyboardInterrupt:  # a second Ctrl-C or SIGTERM: end now, report and all
-                if not chart.is_terminated:
-                    self.deliver(self.now(), TimedCommand(None, "goodbye", 0))
+                self._goodbye(self.now())
         self._finish()
         if self.recorder is not None:
             self.recorder.close(self.now())
@@ -393,12 +397,11 @@ class LiveSession(Session):
             while not chart.is_terminated:
                 self._deliver_due(time.monotonic() - t0)
                 self._take_stop_request(time.monotonic() - t0)
-                if capture.error is not None and not chart.is_terminated:
-                    self.deliver(time.monotonic() - t0, TimedCommand(None, "goodbye", 0))
+                if capture.error is not None:
+                    self._goodbye(time.monotonic() - t0)
                 time.sleep(0.01)
         except KeyboardInterrupt:  # a second Ctrl-C or SIGTERM: end now
-            if not chart.is_terminated:
-                self.deliver(time.monotonic() - t0, TimedCommand(None, "goodbye", 0))
+            self._goodbye(time.monotonic() - t0)
         finally:
             capture.stop()
             self.robot.goals = None
